@@ -22,6 +22,22 @@ from dataclasses import dataclass, field
 import numpy as np
 
 
+def check_rigid(T: np.ndarray, what: str, tol: float = 1e-4) -> None:
+    """Raise ``ValueError`` unless ``T`` is a (4, 4) finite rigid transform (rotation with
+    det +1, last row ``[0 0 0 1]``); ``what`` names it in the message."""
+    T = np.asarray(T, dtype=np.float64)
+    if T.shape != (4, 4):
+        raise ValueError(f"{what} must be 4x4, got shape {T.shape}")
+    if not np.all(np.isfinite(T)):
+        raise ValueError(f"{what} contains NaN or inf")
+    if not np.allclose(T[3], [0, 0, 0, 1]):
+        raise ValueError(f"{what} last row must be [0 0 0 1], got {T[3]}")
+    R = T[:3, :3]
+    if not np.allclose(R.T @ R, np.eye(3), atol=tol) or np.linalg.det(R) <= 0:
+        raise ValueError(f"{what} rotation is not a rotation (scaled, sheared or a reflection): "
+                         f"det={np.linalg.det(R):.4f}")
+
+
 @dataclass(frozen=True)
 class Calib:
     """Camera intrinsics and the camera-LiDAR extrinsic.
@@ -34,6 +50,11 @@ class Calib:
             or ``None`` for an undistorted / rectified image.
         lidar_height: height ``h`` of the LiDAR above the ground (metres) when the source
             knows it (the synthetic world does), else ``None``; labelers fall back to config.
+        T_base_lidar: optional (4, 4) float64 rigid transform from the LiDAR frame into a
+            gravity-aligned robot **base frame** (x forward, y left, z up, origin on the ground
+            under the robot), or ``None``. Where given, geometry (step/slope, footprint height,
+            BEV, maps) runs in the base frame; without it the LiDAR frame is assumed level and
+            forward-facing.
     """
 
     K: np.ndarray
@@ -41,6 +62,7 @@ class Calib:
     image_size: tuple[int, int]
     dist: np.ndarray | None = None
     lidar_height: float | None = None
+    T_base_lidar: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         K = np.asarray(self.K, dtype=np.float64)
@@ -62,6 +84,10 @@ class Calib:
         if self.dist is not None:
             d = np.asarray(self.dist, dtype=np.float64).ravel()
             object.__setattr__(self, "dist", d if np.any(d != 0) else None)
+        if self.T_base_lidar is not None:
+            Tb = np.asarray(self.T_base_lidar, dtype=np.float64)
+            check_rigid(Tb, "Calib.T_base_lidar")
+            object.__setattr__(self, "T_base_lidar", Tb)
 
     @property
     def width(self) -> int:
@@ -82,7 +108,8 @@ class Calib:
         K[0] *= sx
         K[1] *= sy
         W, H = self.image_size
-        return Calib(K, self.T_cam_lidar, (round(W * sx), round(H * sy)), self.dist, self.lidar_height)
+        return Calib(K, self.T_cam_lidar, (round(W * sx), round(H * sy)), self.dist,
+                     self.lidar_height, self.T_base_lidar)
 
 
 def frame_key(sequence: str, frame_id: str) -> str:
