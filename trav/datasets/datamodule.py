@@ -31,7 +31,7 @@ from torch.utils.data import DataLoader
 from torch.utils.data import Dataset as TorchDataset
 
 from trav.data import Sequence
-from trav.geometry.camera_plane import lidar_camera_plane
+from trav.datasets.inputs import frame_inputs, normalise_image
 from trav.labelers.store import LabelStore
 from trav.losses.refined import mask_conflicts
 
@@ -93,8 +93,8 @@ class LabelledFrames(TorchDataset):
         W0, H0 = frame.calib.image_size
         W, H = self.size
         sx, sy = W / W0, H / H0
-        image = cv2.resize(frame.image, (W, H), interpolation=cv2.INTER_AREA)
-        lidar = lidar_camera_plane(frame.points, frame.calib.scaled(sx, sy), occlusion=True)
+        inputs = frame_inputs(frame.image, frame.points, frame.calib, self.size)
+        image, lidar = inputs.image, inputs.lidar
         if self.store is not None:
             lab = self.store.load(self.key(k, i))
             dense = cv2.resize(lab.dense, (W, H), interpolation=cv2.INTER_NEAREST)
@@ -108,7 +108,7 @@ class LabelledFrames(TorchDataset):
         if self.augment:
             image, lidar, maps = self._augment(image, lidar, maps)
         maps["dense_masked"] = mask_conflicts(maps["dense"], maps["sparse"], radius=self.sparse_dilation)
-        img = (image.astype(np.float32).transpose(2, 0, 1) / 255.0 - self.mean) / self.std
+        img = normalise_image(image, self.mean, self.std)
         out = {"image": torch.from_numpy(np.ascontiguousarray(img)), "lidar": torch.from_numpy(np.ascontiguousarray(lidar))}
         out.update({n: torch.from_numpy(np.ascontiguousarray(m)) for n, m in maps.items()})
         out["valid_gt"] = torch.tensor(has_gt)

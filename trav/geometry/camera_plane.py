@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from trav.data import Calib
-from trav.geometry.projection import project_points
+from trav.geometry.projection import Projection, project_points
 
 #: channel order of :func:`lidar_camera_plane`'s output
 CHANNELS = ("x", "y", "z", "r", "d")
@@ -28,6 +28,7 @@ def lidar_camera_plane(
     min_depth: float = 0.1,
     occlusion_radius: int = 2,
     occlusion_rel_tol: float = 0.1,
+    out: np.ndarray | None = None,
 ) -> np.ndarray:
     """Rasterise a scan on the camera plane.
 
@@ -37,20 +38,45 @@ def lidar_camera_plane(
         occlusion: drop points hidden behind nearer ones (the z-buffer test of
             :func:`~trav.geometry.projection.project_points`) before rasterising.
         min_depth, occlusion_radius, occlusion_rel_tol: passed to ``project_points``.
+        out: optional (5, H, W) float32 buffer to fill (zeroed first) instead of a new array,
+            for a streaming caller that keeps its buffers.
 
     Returns:
         (5, H, W) float32 ``(x, y, z, r, d)``; all zero where no point lands.
     """
+    return camera_plane_projection(points, calib, occlusion=occlusion, min_depth=min_depth,
+                                   occlusion_radius=occlusion_radius,
+                                   occlusion_rel_tol=occlusion_rel_tol, out=out)[0]
+
+
+def camera_plane_projection(
+    points: np.ndarray,
+    calib: Calib,
+    *,
+    occlusion: bool = True,
+    min_depth: float = 0.1,
+    occlusion_radius: int = 2,
+    occlusion_rel_tol: float = 0.1,
+    out: np.ndarray | None = None,
+) -> tuple[np.ndarray, Projection]:
+    """:func:`lidar_camera_plane` and the :class:`~trav.geometry.projection.Projection` it was
+    made from (``valid``: the points seen in ``calib``'s image, after the occlusion test), so
+    that a caller can look up per-point values at the same pixels without projecting twice."""
     pts = np.asarray(points, dtype=np.float64)
     if pts.ndim != 2 or pts.shape[1] < 3:
         raise ValueError(f"points must be (N, 3) or (N, 4), got shape {pts.shape}")
     W, H = calib.image_size
-    out = np.zeros((5, H, W), dtype=np.float32)
+    if out is None:
+        out = np.zeros((5, H, W), dtype=np.float32)
+    else:
+        if out.shape != (5, H, W) or out.dtype != np.float32:
+            raise ValueError(f"out must be (5, {H}, {W}) float32, got {out.shape} {out.dtype}")
+        out.fill(0.0)
     proj = project_points(pts, calib, min_depth=min_depth, occlusion=occlusion,
                           occlusion_radius=occlusion_radius, occlusion_rel_tol=occlusion_rel_tol)
     idx = np.flatnonzero(proj.valid)
     if len(idx) == 0:
-        return out
+        return out, proj
     pix = proj.pixels[idx]
     flat = pix[:, 1] * W + pix[:, 0]
     # nearest point per pixel: sort by (pixel, camera depth) and keep each pixel's first
@@ -62,4 +88,4 @@ def lidar_camera_plane(
     r = pts[keep, 3] if pts.shape[1] > 3 else np.zeros(len(keep))
     vals = np.column_stack([xyz, r, np.linalg.norm(xyz, axis=1)]).astype(np.float32)
     out.reshape(5, -1)[:, flat] = vals.T
-    return out
+    return out, proj

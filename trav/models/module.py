@@ -65,6 +65,9 @@ class TravLightningModule(pl.LightningModule):
         min_lr_factor: the cosine's final LR as a fraction of ``lr``.
         phase: ``"fuse"`` or ``"pretrain_lidar"`` (see the module docstring).
         ignore_index: label value ignored by the metrics and the pretraining loss.
+        image_size: the training resolution ``[W, H]`` (``train.image_size``), kept in the
+            checkpoint's hyper-parameters so that :class:`trav.deploy.predictor.Predictor`
+            resizes a camera frame to it; ``None`` where unknown (old checkpoints).
     """
 
     def __init__(
@@ -79,6 +82,7 @@ class TravLightningModule(pl.LightningModule):
         min_lr_factor: float = 0.0,
         phase: str = "fuse",
         ignore_index: int = 255,
+        image_size: list[int] | tuple[int, int] | None = None,
     ):
         super().__init__()
         from omegaconf import DictConfig, OmegaConf
@@ -88,7 +92,8 @@ class TravLightningModule(pl.LightningModule):
         self.save_hyperparameters({"model_cfg": model_cfg, "loss_cfg": loss_cfg, "lr": lr,
                                    "weight_decay": weight_decay, "optimizer": optimizer,
                                    "warmup_epochs": warmup_epochs, "min_lr_factor": min_lr_factor,
-                                   "phase": phase, "ignore_index": ignore_index})
+                                   "phase": phase, "ignore_index": ignore_index,
+                                   "image_size": None if image_size is None else [int(v) for v in image_size]})
         self.model = MODELS.build(model_cfg)
         self.loss_fn = LOSSES.build(loss_cfg)
         # a LiDAR model without a LiDAR encoder (ftfoot) has nothing to pretrain

@@ -76,7 +76,8 @@ def run_train(ctx: RunContext) -> dict[str, float]:
     dm = training_data(ctx)
     module = TravLightningModule(_plain(cfg.model), _plain(cfg.loss), lr=float(tcfg.lr),
                                  weight_decay=float(tcfg.weight_decay), optimizer=str(tcfg.optimizer),
-                                 warmup_epochs=float(tcfg.warmup_epochs))
+                                 warmup_epochs=float(tcfg.warmup_epochs),
+                                 image_size=list(tcfg.image_size))
     t0 = time.perf_counter()
     if tcfg.pretrain_lidar.enabled and getattr(module.model, "uses_lidar", False):
         module.set_phase("pretrain_lidar")
