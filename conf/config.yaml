@@ -18,7 +18,7 @@ defaults:
   - table: null
   - override hydra/help: trav
 
-# Stages run in this order: inspect | label | train | eval (the default is the paper's
+# Stages run in this order: inspect | label | train | eval | predict (the default is the paper's
 # pipeline: label the training split, train on the labels, evaluate on the test split's GT).
 stages: [label, train, eval]
 
@@ -54,6 +54,16 @@ eval:
   figures: 4               # prediction-beside-GT pictures (paper Fig. 5 style)
   bins: 1000               # threshold resolution of the best-F1 search
   per_class: true          # eval_classes.md: per-class traversable share, where frames have class images
+
+predict:
+  checkpoint: null         # null: this run's trained network (<run>/checkpoints/last.ckpt)
+  split: test              # or dataset.sequences=[...]; a dataset without splits: all sequences
+  threshold: null          # null: the best-F1 threshold the eval stage stored in the checkpoint, else 0.5
+  device: auto             # auto | cpu | cuda | cuda:1 ...
+  precision: "32"          # 32 | 16-mixed | bf16-mixed (autocast)
+  figures: 2               # image | heat map | overlay pictures per sequence (0: none)
+  video: true              # predictions/<seq>.mp4 of the overlays
+  video_max_width: 1280    # px: wider cameras are downscaled in the video
 
 inspect:
   split: all          # which split's frames to show

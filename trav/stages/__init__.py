@@ -8,6 +8,7 @@ from trav.stages.context import RunContext
 from trav.stages.evaluate import run_eval
 from trav.stages.inspect import run_inspect
 from trav.stages.label import run_label
+from trav.stages.predict import run_predict
 from trav.stages.train import run_train
 
 STAGES = {
@@ -15,6 +16,7 @@ STAGES = {
     "label": run_label,
     "train": run_train,
     "eval": run_eval,
+    "predict": run_predict,
 }
 
 __all__ = ["STAGES", "RunContext"]

@@ -7,6 +7,8 @@ prediction beside GT (the paper's Fig. 5 style). Where the frames have per-pixel
 classes and the dataset an ontology (``eval.per_class``), ``eval_classes.md`` and
 ``eval/class/<name>`` give each class's share of pixels predicted traversable at the same
 threshold: per-class recall for traversable classes, per-class FPR for the others.
+The best-F1 threshold is also stored in the evaluated checkpoint (``trav_eval``), where
+``trav.deploy.predictor.Predictor`` and ``stages=[predict]`` take it as their default.
 """
 
 from __future__ import annotations
@@ -26,6 +28,14 @@ from trav.stages.context import RunContext
 log = logging.getLogger("trav.eval")
 
 TABLE_KEYS = ("iou", "fpr", "fnr", "ap", "f1", "precision", "recall")
+
+
+def checkpoint_path(ctx: RunContext) -> Path | None:
+    """The checkpoint file the evaluated network lives in, where there is one."""
+    if ctx.cfg.eval.checkpoint is not None:
+        return Path(ctx.cfg.eval.checkpoint)
+    path = ctx.state.get("checkpoint") or ctx.out_dir / "checkpoints" / "last.ckpt"
+    return Path(path) if Path(path).is_file() else None
 
 
 def load_module(ctx: RunContext):
@@ -158,4 +168,9 @@ def run_eval(ctx: RunContext) -> dict[str, float]:
         atomic_write_text(ctx.out_dir / "eval_classes.md", format_class_table(rows, m["threshold"]))
         out.update({f"eval/class/{r[0]}": r[3] for r in rows})
     out["eval/frames"] = float(j)
+    ckpt = checkpoint_path(ctx)
+    if ckpt is not None:  # the predictor's default decision threshold (trav.deploy)
+        from trav.deploy.checkpoint import store_eval_threshold
+
+        store_eval_threshold(ckpt, m["threshold"], f1=m["f1"], split=str(ecfg.split))
     return out
