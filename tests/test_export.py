@@ -70,3 +70,15 @@ def test_module_entry_point(run_dir, tmp_path):
     assert "max |exported - eager|" in res.stdout
     meta = json.loads(onnx.load(str(tmp_path / "n.onnx")).metadata_props[0].value)
     assert meta["input_size"] == list(NET)
+
+
+def test_image_only_network_exports_with_the_image_input_alone(tmp_path):
+    from tests.test_module import tiny_cfg
+    from tests.test_predictor import save_ckpt
+    from trav.models.module import TravLightningModule
+
+    torch.manual_seed(0)
+    module = TravLightningModule(tiny_cfg("image_only"), {"name": "refined"}, image_size=NET)
+    r = export(save_ckpt(module, tmp_path / "io.ckpt"), tmp_path / "io.pt", "torchscript")
+    assert r["metadata"]["inputs"] == ["image"] and r["max_abs_diff"] < 1e-4
+    assert torch.jit.load(str(tmp_path / "io.pt"))(torch.zeros(1, 3, NET[1], NET[0])).shape == (1, 1, NET[1], NET[0])

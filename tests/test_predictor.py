@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import shutil
 from pathlib import Path
 
 import cv2
@@ -131,15 +132,29 @@ def test_image_size_that_differs_from_its_calib_is_one_clear_error(trained, driv
         pred_(frame.image[::2, ::2].copy(), frame.points, frame.calib)
 
 
-def test_threshold_from_the_eval_stage(trained, tmp_path):
+def test_threshold_from_the_eval_stage(trained, tmp_path, monkeypatch):
     ckpt = tmp_path / "x.ckpt"
     ckpt.write_bytes(trained.read_bytes())
     store_eval_threshold(ckpt, 0.37, f1=0.8, split="test")
     assert torch.load(str(ckpt), weights_only=True)[EVAL_KEY]["threshold"] == pytest.approx(0.37)
     assert Predictor.from_checkpoint(ckpt, device="cpu").threshold == pytest.approx(0.37)
     assert Predictor.from_checkpoint(ckpt, device="cpu", threshold=0.6).threshold == 0.6
-    # the checkpoint still resumes/loads in Lightning
-    TravLightningModule.load_from_checkpoint(str(ckpt), map_location="cpu")
+    # the checkpoint still loads and resumes in Lightning
+    module = TravLightningModule.load_from_checkpoint(str(ckpt), map_location="cpu")
+    t = trainer(tmp_path, max_epochs=2, limit_val_batches=0)
+    t.fit(module, torch.utils.data.DataLoader(ContractDataset(4), batch_size=2), ckpt_path=str(ckpt))
+    assert t.current_epoch == 2
+    # where the checkpoint cannot be rewritten, the threshold goes beside it
+    y = tmp_path / "y.ckpt"
+    shutil.copy(trained, y)
+
+    def refuse(*a):
+        raise PermissionError("read-only file system")
+
+    monkeypatch.setattr("trav.deploy.checkpoint.os.replace", refuse)
+    assert store_eval_threshold(y, 0.42, f1=0.7, split="test") == tmp_path / "y.ckpt.eval.json"
+    assert EVAL_KEY not in torch.load(str(y), weights_only=True) and not (tmp_path / ".y.ckpt.tmp").exists()
+    assert Predictor.from_checkpoint(y, device="cpu").threshold == pytest.approx(0.42)
 
 
 @pytest.mark.parametrize("name", MODELS.names())
@@ -191,3 +206,16 @@ def test_bad_checkpoints_give_one_clear_error(tmp_path, trained):
     with pytest.raises(CheckpointError, match="records no training image size"):
         load_network(tmp_path / "old.ckpt")
     assert load_network(tmp_path / "old.ckpt", image_size=(64, 32)).image_size == (64, 32)
+
+
+@pytest.mark.gpu
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="needs a CUDA device")
+@pytest.mark.parametrize("precision", ["32", "16-mixed", "bf16-mixed"])
+def test_cuda_agrees_with_the_cpu(trained, drive, precision):
+    frame = drive[0]
+    cpu = Predictor.from_checkpoint(trained, device="cpu")(frame.image, frame.points, frame.calib)
+    gpu = Predictor.from_checkpoint(trained, device="cuda", precision=precision)
+    p = gpu(frame.image, frame.points, frame.calib)
+    assert gpu._buf["image"].is_cuda and gpu._buf["host_image"].is_pinned()
+    assert np.abs(p.prob - cpu.prob).max() < (1e-4 if precision == "32" else 0.05)
+    np.testing.assert_array_equal(np.isnan(p.point_prob), np.isnan(cpu.point_prob))

@@ -140,19 +140,21 @@ def load_network(path: str | Path, *, image_size: tuple[int, int] | None = None,
 
 
 def store_eval_threshold(path: str | Path, threshold: float, *, f1: float, split: str) -> Path:
-    """Record the eval stage's best-F1 threshold in the checkpoint (key :data:`EVAL_KEY`),
-    replacing the file atomically; where it cannot be rewritten (read-only), beside it in
+    """Record the eval stage's best-F1 threshold in the checkpoint (key :data:`EVAL_KEY`; Lightning
+    ignores the extra key on resume), replacing the file atomically; where it cannot be
+    rewritten (read-only folder, content ``weights_only`` refuses), beside it in
     ``<ckpt>.eval.json``. Returns the file written."""
     path = Path(path)
     rec = {"threshold": float(threshold), "f1": float(f1), "split": str(split)}
+    tmp = path.with_name(f".{path.name}.tmp")
     try:
         ckpt = torch.load(str(path), map_location="cpu", weights_only=True)
         ckpt[EVAL_KEY] = rec
-        tmp = path.with_name(f".{path.name}.tmp")
         torch.save(ckpt, str(tmp))
         os.replace(tmp, path)
         return path
-    except OSError as e:
+    except Exception as e:  # read-only, or content weights_only will not rewrite: never fail eval
+        tmp.unlink(missing_ok=True)
         side = Path(f"{path}.eval.json")
         log.warning("%s: cannot rewrite (%s); threshold written to %s", path, e, side)
         side.write_text(json.dumps(rec, indent=2))
