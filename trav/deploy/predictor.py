@@ -157,7 +157,7 @@ class Predictor:
         point_prob = np.full(len(points), np.nan, np.float32)
         vis = np.flatnonzero(inp.projection.valid)
         if len(vis):
-            pix = inp.projection.pixels[vis]
+            pix = np.rint(inp.projection.uv[vis]).astype(np.int64)  # valid: finite, in the image
             point_prob[kept[vis]] = prob_small[pix[:, 1], pix[:, 0]]
         return Prediction(prob=prob, point_prob=point_prob, threshold=self.threshold,
                           points_in_view=int(len(vis)))
