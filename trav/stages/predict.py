@@ -11,7 +11,8 @@ trained network) over ``predict.split`` (or ``dataset.sequences=[...]``) and wri
 * ``predictions/<seq>.mp4``: the drive's overlays (OpenCV ``VideoWriter``, ``mp4v``;
   ``predict.video=false`` turns it off);
 * metrics ``predict/frames``, ``predict/fps`` and ``predict/ms_per_frame`` (the predictor's
-  call per frame, end to end: LiDAR input, resizes, network; not the disk), ``predict/threshold``
+  call per frame, end to end: LiDAR input, resizes, network; not the disk; mean over the
+  frames after the first, which allocates the buffers), ``predict/threshold``
   and ``predict/frames_without_points`` (frames whose scan had no point in view: they are
   still predicted, with an empty LiDAR input).
 
@@ -115,7 +116,7 @@ def run_predict(ctx: RunContext) -> dict[str, float]:
     thr = predictor.threshold
     sequences = predict_sequences(ctx, str(pcfg.split))
     out_root = ctx.out_dir / "predictions"
-    n_frames, empty, seconds = 0, 0, 0.0
+    n_frames, empty, times = 0, 0, []
     max_w = int(pcfg.video_max_width)
     total = sum(len(s) for s in sequences)
     bar = tqdm(total=total, desc="predict", unit="frame")
@@ -128,7 +129,7 @@ def run_predict(ctx: RunContext) -> dict[str, float]:
         for frame in seq:
             t0 = time.perf_counter()
             pred = predictor(frame.image, frame.points, frame.calib)
-            seconds += time.perf_counter() - t0
+            times.append(time.perf_counter() - t0)
             n_frames += 1
             empty += pred.points_in_view == 0
             cv2.imwrite(str(d / f"{frame.frame_id}.png"), np.rint(pred.prob * 255).astype(np.uint8))
@@ -150,7 +151,8 @@ def run_predict(ctx: RunContext) -> dict[str, float]:
     if empty:
         log.warning("%d of %d frames had no scan point in view (predicted from the image alone)",
                     empty, n_frames)
-    ms = 1000.0 * seconds / max(n_frames, 1)
+    # the first call allocates the buffers and warms the kernels up: not what a robot sees
+    ms = 1000.0 * float(np.mean(times[1:] if len(times) > 1 else times or [0.0]))
     return {"predict/frames": float(n_frames), "predict/frames_without_points": float(empty),
             "predict/ms_per_frame": ms, "predict/fps": 1000.0 / ms if ms > 0 else 0.0,
             "predict/threshold": float(thr)}
