@@ -18,6 +18,7 @@ from trav.datasets.folder import FolderDataset
 from trav.deploy.checkpoint import EVAL_KEY, CheckpointError, load_network, store_eval_threshold
 from trav.deploy.predictor import Predictor
 from trav.geometry.camera_plane import lidar_camera_plane
+from trav.geometry.projection import project_points
 from trav.models.image_encoder import image_normalization
 from trav.models.module import TravLightningModule
 from trav.registry import MODELS
@@ -84,6 +85,10 @@ def test_prediction_is_the_trained_network_on_the_training_inputs(trained, drive
     # per point: in-view points carry the probability of their pixel, the rest NaN
     seen = np.isfinite(p.point_prob)
     assert p.points_in_view == seen.sum() > 20
+    proj = project_points(frame.points, frame.calib.scaled(NET[0] / CAM[0], NET[1] / CAM[1]), occlusion=True)
+    np.testing.assert_array_equal(seen, proj.valid)
+    pix = proj.pixels[proj.valid]
+    np.testing.assert_array_equal(p.point_prob[seen], small[pix[:, 1], pix[:, 0]])
     assert np.all((p.point_prob[seen] >= 0) & (p.point_prob[seen] <= 1))
 
 
