@@ -123,10 +123,11 @@ def test_no_point_in_view_still_predicts(trained, drive):
     frame = drive[0]
     behind = frame.points.copy()
     behind[:, 0] *= -1  # every point behind the camera
+    assert pred_(frame.image, frame.points, frame.calib).points_in_view > 0  # fills the buffers
     p = pred_(frame.image, behind, frame.calib)
     assert p.points_in_view == 0 and np.isnan(p.point_prob).all()
     assert np.isfinite(p.prob).all()
-    assert pred_._buf["host_lidar"].abs().sum() == 0  # the LiDAR input was empty
+    assert pred_._buf["host_lidar"].abs().sum() == 0  # the reused LiDAR input was emptied
     assert pred_(frame.image, np.zeros((0, 4), np.float32), frame.calib).point_prob.shape == (0,)
 
 
