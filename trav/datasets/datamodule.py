@@ -139,11 +139,22 @@ class LabelledFrames(TorchDataset):
         return np.ascontiguousarray(image), np.ascontiguousarray(lidar), {n: np.ascontiguousarray(m) for n, m in maps.items()}
 
 
+def seed_worker(worker_id: int) -> None:
+    """DataLoader ``worker_init_fn``: give the worker's copy of the dataset its own augmentation
+    stream. Each worker is forked with the parent's ``rng`` state, so without this every worker
+    would flip and crop its frames exactly like the others. ``torch``'s per-worker seed (the
+    loader generator's base seed + worker id) keeps a seeded run reproducible."""
+    info = torch.utils.data.get_worker_info()
+    if info is not None and hasattr(info.dataset, "rng"):
+        info.dataset.rng = np.random.default_rng(info.seed)
+
+
 def make_loader(ds: LabelledFrames, *, batch_size: int, shuffle: bool, num_workers: int = 0, seed: int = 0) -> DataLoader:
     g = torch.Generator()
     g.manual_seed(seed)
     return DataLoader(ds, batch_size=batch_size, shuffle=shuffle, num_workers=num_workers,
-                      generator=g, drop_last=False, persistent_workers=num_workers > 0)
+                      generator=g, drop_last=False, persistent_workers=num_workers > 0,
+                      worker_init_fn=seed_worker)
 
 
 class TravDataModule(pl.LightningDataModule):
