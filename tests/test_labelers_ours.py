@@ -62,7 +62,7 @@ def test_flat_grass_is_kept_out_of_the_positives_by_the_semantic_mask(toy):
     # the grass is geometrically as good as the road: only M_sem keeps it out
     from trav.labelers.common import future_trajectory, points_in_footprint_bev, project_scan
 
-    traj = future_trajectory(seq, frame, 100)
+    traj = future_trajectory(seq, frame, lab.footprint)
     proj = project_scan(frame)
     t = ours_point_scores(frame.points, points_in_footprint_bev(frame, traj, h=1.0, r=0.5))["t_geo"]
     uv, tv = proj.uv[proj.valid], t[proj.valid]

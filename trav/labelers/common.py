@@ -48,10 +48,13 @@ class FutureTrajectory:
 
 
 def future_trajectory(
-    seq: Sequence, frame: Frame, n: int, *, horizon_s: float | None = None, min_travel: float = 0.5
+    seq: Sequence, frame: Frame, footprint, *, n: int | None = None, horizon_s: float | None = None,
+    min_travel: float = 0.5,
 ) -> FutureTrajectory:
-    """The frame's pose and the next ``n`` trajectory poses (``Sequence.future_poses``), cut to
-    those within ``horizon_s`` seconds of the frame's timestamp when given (EVAA's 3 s).
+    """The poses a frame's footprint is built from (:meth:`Sequence.future`, the selection
+    inspect draws): the frame's pose and the next ``footprint.n_future`` trajectory poses, cut
+    to ``footprint.horizon_s`` seconds when set. ``n`` / ``horizon_s`` override the robot's
+    values for a labeler with its own look-ahead (EVAA's 3 s, the footprint labeler's).
 
     Raises SkipFrame("no pose") without a pose, SkipFrame("no future motion") when no kept
     pose lies ``min_travel`` metres (horizontally) or more from the current one.
@@ -59,18 +62,11 @@ def future_trajectory(
     i = frame.index
     if frame.pose is None or not seq.has_poses or not bool(seq.pose_valid[i]):
         raise SkipFrame("no pose")
-    poses = seq.future_poses(i, int(n))
+    n = footprint.n_future if n is None else n
+    horizon = footprint.horizon_s if horizon_s is None else horizon_s
+    poses, times = seq.future(i, int(n), horizon)
     if len(poses) == 0:
         raise SkipFrame("no pose")
-    traj = seq.trajectory
-    assert traj is not None
-    # the same index arithmetic as Sequence.future_poses, to know each pose's time
-    t0 = float(seq.timestamps[i])
-    j = int(np.searchsorted(traj.times, t0 + 1e-6, side="left"))
-    times = np.concatenate([[t0], traj.times[j : j + len(poses) - 1]])
-    if horizon_s is not None:
-        keep = times <= t0 + float(horizon_s) + 1e-9
-        poses, times = poses[keep], times[keep]
     out = FutureTrajectory(poses=poses, times=times)
     if out.travel < min_travel:
         raise SkipFrame("no future motion")

@@ -51,7 +51,7 @@ class EvaaLabeler(Labeler):
     def label(self, seq: Sequence, frame: Frame) -> LabelResult:
         fpc = self.footprint
         # the horizon, not footprint.n_future, bounds the poses: take them all, then cut by time
-        traj = future_trajectory(seq, frame, self.max_poses, horizon_s=self.horizon_s,
+        traj = future_trajectory(seq, frame, fpc, n=self.max_poses, horizon_s=self.horizon_s,
                                  min_travel=self.min_travel)
         fp = footprint_in_image(frame, traj, h=fpc.height_for(frame.calib), r=fpc.radius,
                                 min_pixels=self.min_footprint_px)

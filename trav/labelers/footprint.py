@@ -42,8 +42,7 @@ class FootprintLabeler(Labeler):
 
     def label(self, seq: Sequence, frame: Frame) -> LabelResult:
         fpc = self.footprint
-        horizon = self.horizon_s if self.horizon_s is not None else fpc.horizon_s
-        traj = future_trajectory(seq, frame, fpc.n_future, horizon_s=horizon, min_travel=self.min_travel)
+        traj = future_trajectory(seq, frame, fpc, horizon_s=self.horizon_s, min_travel=self.min_travel)
         fp = footprint_in_image(frame, traj, h=fpc.height_for(frame.calib), r=fpc.radius,
                                 min_pixels=self.min_footprint_px)
         dense = np.full(fp.shape, self.negative_value, np.uint8)

@@ -121,7 +121,7 @@ class RalcfLabeler(Labeler):
     def label(self, seq: Sequence, frame: Frame) -> LabelResult:
         fpc = self.footprint
         h, r = fpc.height_for(frame.calib), fpc.radius
-        traj = future_trajectory(seq, frame, fpc.n_future, min_travel=self.min_travel)
+        traj = future_trajectory(seq, frame, fpc, min_travel=self.min_travel)
         fp = footprint_in_image(frame, traj, h=h, r=r, min_pixels=self.min_footprint_px)
         proj = project_scan(frame, occlusion=self.occlusion)
         H, W = fp.shape
