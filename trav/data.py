@@ -73,8 +73,10 @@ class Calib:
             raise ValueError(f"Calib.T_cam_lidar must be 4x4, got shape {T.shape}")
         if not (np.all(np.isfinite(K)) and np.all(np.isfinite(T))):
             raise ValueError("Calib.K / T_cam_lidar contain NaN or inf")
-        if not np.allclose(T[3], [0, 0, 0, 1]):
-            raise ValueError(f"Calib.T_cam_lidar last row must be [0 0 0 1], got {T[3]}")
+        check_rigid(T, "Calib.T_cam_lidar", tol=1e-3)  # printed calibrations carry ~1e-6 noise
+        if K[0, 0] <= 0 or K[1, 1] <= 0:
+            raise ValueError(f"Calib.K fx, fy must be > 0, got fx={K[0, 0]}, fy={K[1, 1]} "
+                             "(K is [[fx, 0, cx], [0, fy, cy], [0, 0, 1]] in pixels)")
         W, H = (int(x) for x in self.image_size)
         if W <= 0 or H <= 0:
             raise ValueError(f"Calib.image_size must be positive (W, H), got {self.image_size}")
@@ -167,11 +169,15 @@ class Trajectory:
 
     Attributes:
         times: (T,) float64 seconds, strictly increasing.
-        poses: (T, 4, 4) float64 ``T_world_lidar``.
+        poses: (T, 4, 4) float64 ``T_world_lidar``, each a rigid transform.
+        max_gap_s: the longest time between two poses that :meth:`interpolate` bridges; a
+            time inside a longer gap (a SLAM dropout, KITTI-360's holes) gets no pose.
+            ``None``: bridge any gap.
     """
 
     times: np.ndarray
     poses: np.ndarray
+    max_gap_s: float | None = None
 
     def __post_init__(self) -> None:
         self.times = np.asarray(self.times, dtype=np.float64).ravel()
@@ -186,6 +192,22 @@ class Trajectory:
             raise ValueError("Trajectory.times must be strictly increasing")
         if not np.all(np.isfinite(self.poses)):
             raise ValueError("Trajectory.poses contain NaN or inf")
+        R = self.poses[:, :3, :3]
+        err = np.abs(np.einsum("tji,tjk->tik", R, R) - np.eye(3)).max(axis=(1, 2)) if len(R) else np.zeros(0)
+        bad = (err > 1e-3) | (np.linalg.det(R) <= 0) | np.any(np.abs(self.poses[:, 3] - [0, 0, 0, 1]) > 1e-9, axis=1)
+        if bad.any():
+            b = int(np.flatnonzero(bad)[0])
+            raise ValueError(f"pose {b} (t={self.times[b]:.6f} s) is not rigid: its rotation is not a "
+                             f"rotation (scaled, sheared or a reflection: det={np.linalg.det(R[b]):.4f}) "
+                             f"or its last row is not [0 0 0 1]; {int(bad.sum())} such poses")
+
+    def gaps(self) -> np.ndarray:
+        """(G, 2) float64 ``[t_start, t_end]`` of the gaps longer than ``max_gap_s``."""
+        if self.max_gap_s is None or len(self.times) < 2:
+            return np.zeros((0, 2))
+        d = np.diff(self.times)
+        g = np.flatnonzero(d > self.max_gap_s)
+        return np.stack([self.times[g], self.times[g + 1]], axis=1)
 
     def __len__(self) -> int:
         return len(self.times)
@@ -210,7 +232,8 @@ class Trajectory:
         """Poses at times ``t``: linear in translation, SLERP in rotation.
 
         Returns ``(poses (M,4,4) float64, valid (M,) bool)``; a time outside the trajectory's
-        span (beyond ``tol`` seconds) gets ``valid=False`` and an identity pose.
+        span (beyond ``tol`` seconds) or strictly inside a gap longer than ``max_gap_s`` gets
+        ``valid=False`` and an identity pose.
         """
         from scipy.spatial.transform import Rotation, Slerp
 
@@ -219,6 +242,8 @@ class Trajectory:
         if len(self.times) == 0:
             return out, np.zeros(len(t), bool)
         valid = (t >= self.times[0] - tol) & (t <= self.times[-1] + tol)
+        for a, b in self.gaps():
+            valid &= ~((t > a + tol) & (t < b - tol))
         tc = np.clip(t, self.times[0], self.times[-1])
         if len(self.times) == 1:
             out[valid] = self.poses[0]
@@ -242,6 +267,8 @@ class Sequence:
         trajectory: the drive's :class:`Trajectory` (at its own rate) or ``None`` without poses.
         loader: ``loader(i) -> Frame`` reads frame ``i`` (images and scans only load here).
         meta: free-form facts about the source (kind of scene, class names, ...).
+        inputs: optional ``inputs(i) -> list of paths`` the label of frame ``i`` depends on
+            (image, scan, calibration, frame list, poses); :meth:`fingerprint` hashes them.
 
     ``poses`` and ``pose_valid`` give each frame's pose interpolated from the trajectory at
     its timestamp without loading anything; footprints of the future come from
@@ -255,6 +282,7 @@ class Sequence:
     trajectory: Trajectory | None
     loader: Callable[[int], Frame]
     meta: dict = field(default_factory=dict)
+    inputs: Callable[[int], list] | None = None
 
     def __post_init__(self) -> None:
         self.timestamps = np.asarray(self.timestamps, dtype=np.float64).ravel()
@@ -262,6 +290,12 @@ class Sequence:
             raise ValueError(
                 f"sequence {self.name}: {len(self.frame_ids)} frames but "
                 f"{len(self.timestamps)} timestamps"
+            )
+        if len(self.timestamps) > 1 and np.any(np.diff(self.timestamps) <= 0):
+            b = int(np.flatnonzero(np.diff(self.timestamps) <= 0)[0]) + 1
+            raise ValueError(
+                f"sequence {self.name}: timestamps must be strictly increasing; frame "
+                f"{self.frame_ids[b]} at {self.timestamps[b]:.6f} s follows {self.timestamps[b - 1]:.6f} s"
             )
         if self.trajectory is not None:
             self._poses, self._valid = self.trajectory.interpolate(self.timestamps)
@@ -275,6 +309,15 @@ class Sequence:
     def key(self, i: int) -> str:
         """:attr:`Frame.key` of frame ``i`` without loading it."""
         return frame_key(self.name, self.frame_ids[i])
+
+    def fingerprint(self, i: int) -> str | None:
+        """A cheap hash of frame ``i``'s input files (:func:`trav.io.file_fingerprint`), or
+        ``None`` when the adapter does not say which files those are."""
+        if self.inputs is None:
+            return None
+        from trav.io import file_fingerprint
+
+        return file_fingerprint(self.inputs(i % len(self)))
 
     def __getitem__(self, i: int) -> Frame:
         if not -len(self) <= i < len(self):
@@ -299,20 +342,26 @@ class Sequence:
         """(F,) bool: the frame's timestamp lies inside the trajectory's time span."""
         return self._valid
 
-    def future_poses(self, i: int, n: int, horizon_s: float | None = None) -> np.ndarray:
-        """(k, 4, 4) ``T_world_lidar`` of the trajectory from frame ``i``'s time on: the pose at
-        frame ``i`` itself followed by the next ``n`` trajectory poses after it (``k <= n+1``;
-        fewer near the end of the drive), and, with ``horizon_s``, only those within that many
-        seconds (so the look-ahead means the same time whatever rate the poses were logged
-        at). Empty (0, 4, 4) when the drive has no poses or the frame lies outside the
-        trajectory."""
+    def future(self, i: int, n: int, horizon_s: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """The future trajectory of frame ``i``: ``(poses (k, 4, 4) T_world_lidar, times (k,)
+        float64 s)``, the pose at frame ``i`` itself (at its timestamp) followed by the next
+        ``n`` trajectory poses after it (``k <= n+1``; fewer near the end of the drive), and,
+        with ``horizon_s``, only those within that many seconds (so the look-ahead means the
+        same time whatever rate the poses were logged at). The one selection inspect and every
+        labeler use. Empty when the drive has no poses or the frame has none."""
         if not self.has_poses or not self._valid[i]:
-            return np.zeros((0, 4, 4))
+            return np.zeros((0, 4, 4)), np.zeros(0)
         traj = self.trajectory
         assert traj is not None
-        t0 = self.timestamps[i]
+        t0 = float(self.timestamps[i])
         j = int(np.searchsorted(traj.times, t0 + 1e-6, side="left"))
-        stop = j + n
+        stop = j + int(n)
         if horizon_s is not None:
-            stop = min(stop, int(np.searchsorted(traj.times, t0 + horizon_s, side="right")))
-        return np.concatenate([self._poses[i][None], traj.poses[j:stop]], axis=0)
+            stop = min(stop, int(np.searchsorted(traj.times, t0 + float(horizon_s) + 1e-9, side="right")))
+        stop = max(stop, j)
+        poses = np.concatenate([self._poses[i][None], traj.poses[j:stop]], axis=0)
+        return poses, np.concatenate([[t0], traj.times[j:stop]])
+
+    def future_poses(self, i: int, n: int, horizon_s: float | None = None) -> np.ndarray:
+        """(k, 4, 4) ``T_world_lidar``: the poses of :meth:`future`."""
+        return self.future(i, n, horizon_s)[0]

@@ -63,25 +63,49 @@ def write_scan(path: str | Path, points: np.ndarray) -> None:
     atomic_write_bytes(path, pts.tobytes())
 
 
-def read_image(path: str | Path) -> np.ndarray:
-    """Read an image file as (H, W, 3) uint8 RGB. Raises :class:`DataError` if unreadable."""
-    path = Path(path)
+# the last bytes of a whole file: JPEG's EOI marker, PNG's IEND chunk (with its CRC)
+_JPEG_EOI = b"\xff\xd9"
+_PNG_IEND = b"IEND\xaeB`\x82"
+
+
+def check_complete_image(path: Path, data: bytes) -> None:
+    """Raise :class:`DataError` when a JPEG or PNG file ends before its end marker.
+
+    OpenCV decodes a truncated JPEG without an error (the missing rows come back grey), so a
+    half-copied frame would otherwise be labelled as if it were real. Trailing padding after
+    the marker (zeros, whitespace, as some cameras write) is accepted."""
+    tail = data[-4096:].rstrip(b"\x00\r\n\t ")
+    if data[:2] == b"\xff\xd8" and not tail.endswith(_JPEG_EOI):
+        raise DataError(f"{path}: JPEG is truncated (no end-of-image marker FFD9); re-copy or re-export the frame")
+    if data[:8] == b"\x89PNG\r\n\x1a\n" and _PNG_IEND not in tail[-64:]:
+        raise DataError(f"{path}: PNG is truncated (no IEND chunk); re-copy or re-export the frame")
+
+
+def _decode(path: Path, flags: int, what: str) -> np.ndarray:
     if not path.is_file():
-        raise DataError(f"{path}: image not found")
-    img = cv2.imread(str(path), cv2.IMREAD_COLOR)
+        raise DataError(f"{path}: {what} not found")
+    try:
+        data = path.read_bytes()
+    except OSError as e:
+        raise DataError(f"{path}: cannot read {what} ({e.strerror})") from None
+    check_complete_image(path, data)
+    img = cv2.imdecode(np.frombuffer(data, np.uint8), flags)
     if img is None:
-        raise DataError(f"{path}: unreadable image (corrupt or not an image format OpenCV reads)")
+        raise DataError(f"{path}: unreadable {what} (corrupt or not an image format OpenCV reads)")
+    return img
+
+
+def read_image(path: str | Path) -> np.ndarray:
+    """Read an image file as (H, W, 3) uint8 RGB. Raises :class:`DataError` if missing,
+    unreadable or truncated (see :func:`check_complete_image`)."""
+    img = _decode(Path(path), cv2.IMREAD_COLOR, "image")
     return cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
 
 
 def read_mask(path: str | Path) -> np.ndarray:
     """Read a single-channel label image (8 or 16 bit PNG) as (H, W) int32."""
     path = Path(path)
-    if not path.is_file():
-        raise DataError(f"{path}: label image not found")
-    m = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
-    if m is None:
-        raise DataError(f"{path}: unreadable label image")
+    m = _decode(path, cv2.IMREAD_UNCHANGED, "label image")
     if m.ndim == 3:
         raise DataError(
             f"{path}: label image has {m.shape[2]} channels; expected a single-channel id image"
@@ -119,15 +143,36 @@ def write_point_labels(path: str | Path, labels: np.ndarray) -> None:
     atomic_write_bytes(path, np.ascontiguousarray(labels, dtype="<u4").tobytes())
 
 
+def current_umask() -> int:
+    """The process's umask (read without changing it where Linux allows)."""
+    try:
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("Umask:"):
+                return int(line.split()[1], 8)
+    except OSError:
+        pass
+    mask = os.umask(0o022)  # elsewhere: set and restore (not thread-safe, but brief)
+    os.umask(mask)
+    return mask
+
+
 def atomic_write_bytes(path: str | Path, data: bytes) -> None:
     """Write ``data`` to ``path`` via a temporary file in the same folder and a rename, so a
-    reader (or a killed writer) never sees a half-written file."""
+    reader (or a killed writer) never sees a half-written file.
+
+    The data are fsync'ed before the rename (after a power cut the name never points at an
+    empty file), and the file gets the mode a plain ``open`` would give (``0666 & ~umask``),
+    not ``mkstemp``'s 0600, so a store shared by a team stays readable. A writer killed
+    mid-write leaves a ``.<name>.*.tmp`` file (see :func:`remove_stale_tmp`)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
         with os.fdopen(fd, "wb") as f:
             f.write(data)
+            f.flush()
+            os.fchmod(f.fileno(), 0o666 & ~current_umask())
+            os.fsync(f.fileno())
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
@@ -136,3 +181,36 @@ def atomic_write_bytes(path: str | Path, data: bytes) -> None:
 
 def atomic_write_text(path: str | Path, text: str) -> None:
     atomic_write_bytes(path, text.encode("utf-8"))
+
+
+def remove_stale_tmp(folder: str | Path, older_than_s: float = 600.0) -> int:
+    """Delete :func:`atomic_write_bytes` leftovers (``.*.tmp``) in ``folder`` older than
+    ``older_than_s`` seconds; younger ones may be another process's write in flight (label
+    shards share a store). Returns how many were removed."""
+    import time
+
+    n, now = 0, time.time()
+    for p in Path(folder).glob(".*.tmp"):
+        try:
+            if now - p.stat().st_mtime > older_than_s:
+                p.unlink()
+                n += 1
+        except FileNotFoundError:  # renamed or removed by its writer meanwhile
+            pass
+    return n
+
+
+def file_fingerprint(paths) -> str:
+    """A short hash of the names, sizes and modification times of ``paths`` (a missing file
+    counts as size and mtime -1): cheap (one ``stat`` each) and changed by any edit, copy
+    or replacement of a file. Returns 16 hex characters."""
+    import hashlib
+
+    parts = []
+    for p in paths:
+        try:
+            st = os.stat(p)
+            parts.append(f"{p}|{st.st_size}|{st.st_mtime_ns}")
+        except FileNotFoundError:
+            parts.append(f"{p}|-1|-1")
+    return hashlib.sha1("\n".join(parts).encode()).hexdigest()[:16]

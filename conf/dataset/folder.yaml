@@ -5,6 +5,7 @@ split: null                  # null: <root>/splits.yaml; or {train: [...], test:
 sequences: null              # restrict every split to these sequence folders
 traversable_classes: null    # null: from <root>/classes.yaml
 ignore_classes: null
+max_pose_gap_s: 2.0          # s: frames inside a longer gap between poses get no pose (null: interpolate across any gap)
 # The robot that recorded the drive (paper Sec. III-A-1). Not passed to the adapter.
 footprint:
   sensor_height: 1.0         # h: LiDAR height above ground (m); calib.yaml lidar_height wins if set

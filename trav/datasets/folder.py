@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Sequence as Seq
 from pathlib import Path
 
@@ -15,6 +16,8 @@ from trav.io import DataError, read_image, read_mask, read_point_labels, read_sc
 from trav.registry import DATASETS
 
 IMAGE_EXTS = (".png", ".jpg", ".jpeg")
+GT_VALUES = (0, 1, 255)  # traversable no / yes / ignore
+log = logging.getLogger("trav.datasets.folder")
 
 
 def read_yaml(path: Path, what: str) -> dict:
@@ -74,8 +77,23 @@ def read_table(path: Path, what: str) -> list[list[str]]:
     return rows
 
 
-def read_poses(path: Path, timestamps: np.ndarray) -> Trajectory:
-    """Read ``poses.txt``: 8-column TUM rows (any rate) or 12-column rows, one per frame."""
+def read_poses(path: Path, timestamps: np.ndarray, max_gap_s: float | None = None) -> Trajectory:
+    """Read ``poses.txt``: 8-column TUM rows (any rate) or 12-column rows, one per frame.
+
+    ``max_gap_s``: frames inside a longer gap between two poses get no pose (a warning names
+    the file and the gaps); ``None`` interpolates across any gap."""
+    traj = _read_poses(path, timestamps)
+    traj.max_gap_s = None if max_gap_s is None else float(max_gap_s)
+    gaps = traj.gaps()
+    if len(gaps):
+        longest = int(np.argmax(gaps[:, 1] - gaps[:, 0]))
+        log.warning("%s: %d gap(s) between poses longer than dataset.max_pose_gap_s=%g s (longest "
+                    "%.2f s from t=%.3f s); frames inside them get no pose and are not labelled",
+                    path, len(gaps), max_gap_s, gaps[longest, 1] - gaps[longest, 0], gaps[longest, 0])
+    return traj
+
+
+def _read_poses(path: Path, timestamps: np.ndarray) -> Trajectory:
     rows = read_table(path, "poses file")
     widths = {len(r) for r in rows}
     if len(widths) > 1:
@@ -102,11 +120,22 @@ def read_poses(path: Path, timestamps: np.ndarray) -> Trajectory:
             )
         poses = np.tile(np.eye(4), (len(arr), 1, 1))
         poses[:, :3, :4] = arr.reshape(-1, 3, 4)
-        return Trajectory(timestamps, poses)
+        try:
+            return Trajectory(timestamps, poses)
+        except ValueError as e:
+            raise DataError(f"{path}: {e}") from None
     raise DataError(
         f"{path}: {arr.shape[1]} columns per row; expected 8 (TUM: t tx ty tz qx qy qz qw) "
         "or 12 (row-major 3x4 per frame)"
     )
+
+
+def check_label_size(label: np.ndarray, image: np.ndarray, path: Path) -> np.ndarray:
+    """``label`` (H, W) unchanged if it has the image's size; DataError naming ``path`` else."""
+    if label.shape[:2] != image.shape[:2]:
+        raise DataError(f"{path}: label image is {label.shape[1]}x{label.shape[0]} but its camera "
+                        f"image is {image.shape[1]}x{image.shape[0]}; write it at the image's size")
+    return label
 
 
 @DATASETS.register("folder")
@@ -120,6 +149,8 @@ class FolderDataset(Dataset):
         sequences: restrict every split to these sequences.
         traversable_classes, ignore_classes: class names mapped to 1 / 255 for GT derived from
             ``classes/`` images; default from ``classes.yaml``.
+        max_pose_gap_s: frames inside a gap between poses longer than this get no pose
+            (``None``: interpolate across any gap).
     """
 
     def __init__(
@@ -130,8 +161,10 @@ class FolderDataset(Dataset):
         sequences: Seq[str] | None = None,
         traversable_classes: Seq[str] | None = None,
         ignore_classes: Seq[str] | None = None,
+        max_pose_gap_s: float | None = None,
     ):
         rootp = Path(root)
+        self.max_pose_gap_s = None if max_pose_gap_s is None else float(max_pose_gap_s)
         if not rootp.is_dir():
             raise FileNotFoundError(f"{rootp}: dataset root not found (config key dataset.root)")
         if split is None and (rootp / "splits.yaml").is_file():
@@ -167,14 +200,28 @@ class FolderDataset(Dataset):
             raise DataError(
                 f"{seq_dir / 'frames.txt'}: each line must be '<frame_id> <timestamp_seconds>'"
             ) from None
-        traj = read_poses(seq_dir / "poses.txt", stamps) if (seq_dir / "poses.txt").is_file() else None
+        bad = np.flatnonzero(np.diff(stamps) <= 0)
+        if len(bad):
+            b = int(bad[0]) + 1
+            raise DataError(
+                f"{seq_dir / 'frames.txt'}: timestamps must be strictly increasing; frame {frame_ids[b]} "
+                f"at {stamps[b]} s follows frame {frame_ids[b - 1]} at {stamps[b - 1]} s "
+                f"({len(bad)} such frames); fix the clock or drop the duplicate frames"
+            )
+        poses_path = seq_dir / "poses.txt"
+        traj = read_poses(poses_path, stamps, self.max_pose_gap_s) if poses_path.is_file() else None
         images = {p.stem: p for p in (seq_dir / "images").glob("*") if p.suffix.lower() in IMAGE_EXTS}
         missing = [f for f in frame_ids if f not in images]
         if missing:
             raise DataError(
                 f"{seq_dir / 'images'}: no image for {len(missing)} listed frames (first: {missing[0]})"
             )
-        seq = Sequence(name, calib, frame_ids, stamps, traj, loader=lambda i: None, meta={})
+        shared = [seq_dir / "calib.yaml", seq_dir / "frames.txt", poses_path, seq_dir / "ego_mask.png"]
+
+        def inputs(i: int) -> list[Path]:  # what a frame's label is made from (store fingerprint)
+            return [*shared, images[frame_ids[i]], seq_dir / "lidar" / f"{frame_ids[i]}.bin"]
+
+        seq = Sequence(name, calib, frame_ids, stamps, traj, loader=lambda i: None, meta={}, inputs=inputs)
         seq.loader = lambda i: self._load_frame(seq, seq_dir, images[frame_ids[i]], i)
         seq.meta["class_names"] = self.class_names
         return seq
@@ -201,11 +248,16 @@ class FolderDataset(Dataset):
         pixel_classes = None
         cls_path = seq_dir / "classes" / f"{fid}.png"
         if cls_path.is_file():
-            pixel_classes = read_mask(cls_path)
+            pixel_classes = check_label_size(read_mask(cls_path), image, cls_path)
         gt = None
         gt_path = seq_dir / "gt" / f"{fid}.png"
         if gt_path.is_file():
-            gt = read_mask(gt_path).astype(np.uint8)
+            gt = check_label_size(read_mask(gt_path), image, gt_path)
+            odd = np.setdiff1d(np.unique(gt), GT_VALUES)
+            if len(odd):
+                raise DataError(f"{gt_path}: GT values must be 0 (not traversable), 1 (traversable) or "
+                                f"255 (ignore); found {odd[:5].tolist()}")
+            gt = gt.astype(np.uint8)
         elif pixel_classes is not None and self.class_map is not None:
             gt = self.class_map(pixel_classes)
         return Frame(
