@@ -30,6 +30,7 @@ label:
   num_shards: 1       # ... of this many (frame j goes to shard j % num_shards)
   overwrite: false    # relabel frames already in the store
   figures: 4          # Fig. 1/3-style pictures of this many frames (0: none)
+  manifest_every: 20  # rewrite <store>/manifest.json every this many frames (a killed run leaves a true one)
 
 train:
   image_size: [320, 192]   # [W, H] training resolution (frames are resized to it)

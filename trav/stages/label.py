@@ -3,7 +3,10 @@
 Frames are split deterministically into ``label.num_shards`` shards (frame ``j`` of the
 sorted frame list goes to shard ``j % num_shards``), so many processes or machines can label
 one dataset: each runs ``label.shard=i label.num_shards=N`` and they share the store folder.
-A rerun skips frames already done; a killed run resumes with nothing lost.
+A rerun skips frames already done (and whose input files are unchanged); a killed run resumes
+with nothing lost. A frame whose files cannot be read (a truncated scan, a corrupt image) is a
+recorded skip (``data error: <file>: <problem>``), not the end of the run; ``manifest.json`` is
+rewritten every ``label.manifest_every`` frames, so even a killed run leaves a true one.
 """
 
 from __future__ import annotations
@@ -16,13 +19,18 @@ from pathlib import Path
 from omegaconf import OmegaConf
 from tqdm import tqdm
 
+from trav.io import DataError
 from trav.labelers.base import Labeler, SkipFrame
-from trav.labelers.store import LabelStore
+from trav.labelers.store import DATA_ERROR, LabelStore
 from trav.metrics import LabelMetricsAccumulator
 from trav.registry import FEATURES, LABELERS, SEGMENTERS
 from trav.stages.context import RunContext
 
 log = logging.getLogger("trav.label")
+
+# dataset config keys that cannot change a label (how fast or how visibly a world is made,
+# which sequences a run takes), so they stay out of the store's hash
+NON_LABEL_DATASET_KEYS = ("sequences", "split", "workers", "progress")
 
 
 def _plain(node) -> dict:
@@ -54,7 +62,7 @@ def label_store(ctx: RunContext) -> LabelStore:
     """The store for this run's dataset + labeler (+ backends) configuration."""
     cfg = ctx.cfg
     backends = {k: _plain(cfg.get(k)) for k in ("segmenter", "features") if cfg.get(k) is not None}
-    ds = {k: v for k, v in _plain(cfg.dataset).items() if k not in ("sequences", "split")}
+    ds = {k: v for k, v in _plain(cfg.dataset).items() if k not in NON_LABEL_DATASET_KEYS}
     return LabelStore.for_config(cfg.paths.labels_dir, ds, _plain(cfg.labeler), backends)
 
 
@@ -74,48 +82,72 @@ def run_label(ctx: RunContext) -> dict[str, float]:
     (ctx.out_dir / "labels").mkdir(exist_ok=True)
     (ctx.out_dir / "labels" / "store.txt").write_text(str(store.root) + "\n")
     acc = LabelMetricsAccumulator()
-    n_new, n_skip, seconds = 0, 0, 0.0
+    n_new, n_skip, n_bad, seconds = 0, 0, 0, 0.0
+    statuses: list[str | None] = []
     figure_every = max(1, len(todo) // max(1, int(lcfg.figures))) if int(lcfg.figures) > 0 else 0
+    manifest_every = max(1, int(lcfg.get("manifest_every", 20)))
     bar = tqdm(todo, desc=f"label {ctx.cfg.labeler.name}", unit="frame")
-    for j, (k, i) in enumerate(bar):
-        seq = sequences[k]
-        key = seq.key(i)
-        status = store.status(key)
-        frame = None
-        if status is None or bool(lcfg.overwrite):
-            frame = seq[i]
-            t0 = time.perf_counter()
-            try:
-                result = labeler.label(seq, frame)
-            except SkipFrame as e:
-                store.skip(key, str(e))
-                n_skip += 1
-                continue
-            seconds += time.perf_counter() - t0
-            store.save(key, result)
-            n_new += 1
-            bar.set_postfix(fps=f"{n_new / max(seconds, 1e-9):.2f}")
-            if figure_every and j % figure_every == 0:
-                from trav.stages.label_figures import label_figure
+    try:
+        for j, (k, i) in enumerate(bar):
+            seq = sequences[k]
+            key, fp = seq.key(i), seq.fingerprint(i)
+            status = store.status(key, fp)
+            frame = None
+            if status is None or bool(lcfg.overwrite):
+                t0 = time.perf_counter()
+                try:  # reading the frame is inside the guard: one bad file skips one frame
+                    frame = seq[i]
+                    result = labeler.label(seq, frame)
+                except SkipFrame as e:
+                    store.skip(key, str(e), fp)
+                    n_skip += 1
+                    status = "skipped"
+                except DataError as e:
+                    store.skip(key, f"{DATA_ERROR}: {e}", fp)
+                    log.warning("frame %s skipped: %s", key, e)
+                    n_skip, n_bad, status = n_skip + 1, n_bad + 1, "skipped"
+                else:
+                    seconds += time.perf_counter() - t0
+                    store.save(key, result, fp)
+                    n_new, status = n_new + 1, "ok"
+                    bar.set_postfix(fps=f"{n_new / max(seconds, 1e-9):.2f}")
+                    if figure_every and j % figure_every == 0:
+                        from trav.stages.label_figures import label_figure
 
-                label_figure(frame, result, ctx.figures_dir / f"label_{key}.png", title=f"{ctx.cfg.labeler.name}: {key}")
-        elif status == "skipped":
-            continue
-        frame = frame if frame is not None else seq[i]
-        if frame.gt is not None:  # Table I: the label against the dataset's GT
-            acc.update(store.load(key).dense, frame.gt)
-    store.write_manifest()
+                        label_figure(frame, result, ctx.figures_dir / f"label_{key}.png",
+                                     title=f"{ctx.cfg.labeler.name}: {key}")
+            statuses.append(status)
+            if status == "ok":
+                _score_against_gt(acc, store, seq, i, frame)
+            if (j + 1) % manifest_every == 0:
+                store.write_manifest()
+    finally:
+        store.write_manifest()
     metrics = {f"label/{k}": v for k, v in acc.compute().items() if k in ("iou", "f1", "precision", "recall", "fpr", "fnr")} if acc.counts.sum() else {}
-    statuses = [store.status(sequences[k].key(i)) for k, i in todo]
+    skipped = store.skipped()
     metrics.update({  # over this run's frames (split and shard), not the whole store
         "label/frames_labelled": float(statuses.count("ok")),
         "label/frames_skipped": float(statuses.count("skipped")),
+        "label/frames_data_error": float(sum(skipped.get(sequences[k].key(i), "").startswith(DATA_ERROR)
+                                             for (k, i), st in zip(todo, statuses, strict=True) if st == "skipped")),
         "label/new_this_run": float(n_new),
     })
     if n_new:
         metrics["label/seconds_per_frame"] = seconds / n_new
-    log.info("labels in %s (%d new, %d skipped)", store.root, n_new, n_skip)
+    log.info("labels in %s (%d new, %d skipped, %d of them for bad input files; reasons in manifest.json)",
+             store.root, n_new, n_skip, n_bad)
     return metrics
+
+
+def _score_against_gt(acc: LabelMetricsAccumulator, store: LabelStore, seq, i: int, frame) -> None:
+    """Table I: the stored label against the dataset's GT, where the frame has GT."""
+    try:
+        frame = frame if frame is not None else seq[i]
+    except DataError as e:  # labelled earlier, unreadable now: say so, score the rest
+        log.warning("frame %s not scored against GT: %s", seq.key(i), e)
+        return
+    if frame.gt is not None:
+        acc.update(store.load(seq.key(i)).dense, frame.gt)
 
 
 def store_root_of(run_dir: Path) -> Path:
