@@ -218,3 +218,33 @@ def test_malformed_pose_line_names_the_file(root: Path):
     p.write_text(p.read_text() + "5 1 2 3\n")
     with pytest.raises(DataError, match=r"poses.txt:4: .*4 values, expected 13"):
         Kitti360Dataset(root=str(root)).load_sequence(DRIVE)
+
+
+def test_fingerprint_follows_the_frame_files_and_poses(root: Path):
+    import os
+
+    seq = Kitti360Dataset(root=str(root)).load_sequence(DRIVE)
+    before = [seq.fingerprint(i) for i in range(len(seq))]
+    scan = root / "data_3d_raw" / DRIVE / "velodyne_points" / "data" / "0000000002.bin"
+    os.utime(scan, ns=(1, 1))
+    after = [seq.fingerprint(i) for i in range(len(seq))]
+    assert [a != b for a, b in zip(before, after, strict=True)] == [False, False, True, False, False]
+    os.utime(root / "data_poses" / DRIVE / "poses.txt", ns=(1, 1))
+    assert all(a != b for a, b in zip(after, [seq.fingerprint(i) for i in range(len(seq))], strict=True))
+
+
+def test_non_rigid_pose_names_the_file(root: Path):
+    p = root / "data_poses" / DRIVE / "poses.txt"
+    first, *rest = p.read_text().splitlines()
+    vals = first.split()
+    vals[1] = str(2 * float(vals[1]) + 1.0)  # R[0, 0] scaled: no longer a rotation
+    p.write_text("\n".join([" ".join(vals), *rest]) + "\n")
+    with pytest.raises(DataError, match=r"poses\.txt: pose 0 .*not a rotation"):
+        Kitti360Dataset(root=str(root)).load_sequence(DRIVE)
+
+
+def test_pose_gap_limit(root: Path):
+    # posed frames 1, 2, 4: frame 3 lies in a 0.2 s gap
+    assert Kitti360Dataset(root=str(root)).load_sequence(DRIVE).pose_valid.tolist() == [False, True, True, True, True]
+    seq = Kitti360Dataset(root=str(root), max_pose_gap_s=0.15).load_sequence(DRIVE)
+    assert seq.pose_valid.tolist() == [False, True, True, False, True]

@@ -265,3 +265,16 @@ def test_rellis_sample_non_inverted_transform_disagrees(sample_frame):
     wrong = dataclasses.replace(f, calib=dataclasses.replace(f.calib, T_cam_lidar=M @ R_OUSTER_TO_TRAV))
     frac, n = lidar_pixel_label_agreement(wrong, occlusion=True)
     assert n > 1000 and frac < 0.05  # measured: 0.0003 of 3171
+
+
+def test_fingerprint_follows_the_frame_files_and_poses(drive: Path):
+    import os
+
+    seq = RellisDataset(root=str(drive)).load_sequence("00000")
+    before = [seq.fingerprint(i) for i in range(len(seq))]
+    os.utime(drive / "Rellis-3D" / "00000" / "os1_cloud_node_kitti_bin" / "000004.bin", ns=(1, 1))
+    after = [seq.fingerprint(i) for i in range(len(seq))]
+    assert [a != b for a, b in zip(before, after, strict=True)] == [False, False, True, False]
+    (poses,) = drive.rglob("poses.txt")
+    os.utime(poses, ns=(1, 1))
+    assert all(a != b for a, b in zip(after, [seq.fingerprint(i) for i in range(len(seq))], strict=True))

@@ -182,3 +182,17 @@ def test_manifest_is_rewritten_during_the_run(folder_drive: Path, tmp_path: Path
     assert seen[4] >= 2  # frames 0-3 done; the manifest on disk was written after frame 1 or 3
     manifest = json.loads(next((tmp_path / "labels").glob("*/manifest.json")).read_text())
     assert manifest["labelled"] == 4
+
+
+def test_training_leaves_out_stale_and_corrupt_labels(folder_drive: Path, tmp_path: Path):
+    from trav.datasets.datamodule import LabelledFrames
+    from trav.datasets.folder import FolderDataset
+
+    _label(folder_drive, tmp_path, "r0")
+    store = _store(tmp_path)
+    store.frame_path("s0_0001").write_bytes(b"PK\x03\x04 broken")
+    scan = folder_drive / "s0" / "lidar" / "0002.bin"
+    os.utime(scan, ns=(time.time_ns() + 10**9, time.time_ns() + 10**9))  # replaced since labelling
+    seqs = FolderDataset(root=str(folder_drive), sequences=["s0"]).sequences()
+    ds = LabelledFrames(seqs, store, image_size=(32, 24), mean=(0.5,) * 3, std=(0.25,) * 3)
+    assert [seqs[0].key(i) for _, i in ds.index] == ["s0_0000", "s0_0003", "s0_0004"]

@@ -19,6 +19,8 @@ sequences: null              # restrict every split to these drive folders
 traversable_classes: [road]  # -> GT 1 (KITTI-360 label names, see docs/datasets.md)
 ignore_classes: [unlabeled, ego vehicle, rectification border, out of roi, sky]   # -> GT 255
 frame_rate: 10.0             # Hz, for timestamps = frame / rate when a drive has no timestamps.txt
+max_pose_gap_s: null         # s: frames inside a longer gap between posed frames get no pose; null interpolates
+                             # across any gap (KITTI-360 drops the poses of standstills, so most gaps are those)
 # The robot that recorded the drive (paper Sec. III-A-1). Not passed to the adapter.
 footprint:
   sensor_height: 1.73        # h: Velodyne HDL-64E above ground on the KITTI station wagon

@@ -21,6 +21,7 @@ touches the RGB image only.
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Sequence as Seq
 
 import cv2
@@ -36,6 +37,7 @@ from trav.labelers.store import LabelStore
 from trav.losses.refined import mask_conflicts
 
 IGNORE = 255
+log = logging.getLogger("trav.datamodule")
 
 
 def rasterise_sparse(uv: np.ndarray, labels: np.ndarray, size_hw: tuple[int, int], scale: tuple[float, float]) -> np.ndarray:
@@ -76,9 +78,15 @@ class LabelledFrames(TorchDataset):
         self.crop_scale, self.jitter = crop_scale, float(jitter)
         self.rng = np.random.default_rng(seed)
         index = [(k, i) for k, s in enumerate(self.sequences) for i in range(len(s))]
-        if store is not None:
-            done = set(store.labelled())
-            index = [(k, i) for k, i in index if self.key(k, i) in done]
+        if store is not None:  # only whole labels made from today's input files
+            files = set(store.labelled())
+            with_file = [(k, i) for k, i in index if self.key(k, i) in files]
+            index = [(k, i) for k, i in with_file
+                     if store.status(self.key(k, i), self.sequences[k].fingerprint(i)) == "ok"]
+            if len(index) < len(with_file):
+                log.warning("%d of %d labels in %s are stale (their input files changed) or corrupt "
+                            "and are left out; rerun stages=[label] to relabel them",
+                            len(with_file) - len(index), len(with_file), store.root)
         self.index = index
 
     def key(self, k: int, i: int) -> str:

@@ -85,6 +85,9 @@ class Kitti360Dataset(Dataset):
         traversable_classes / ignore_classes: label names mapped to 1 / 255 in ``gt``.
         frame_rate: Hz used for timestamps (``frame / frame_rate``) when a drive has no
             timestamps file (KITTI-360 records at 10 Hz).
+        max_pose_gap_s: frames inside a longer gap between posed frames get no pose
+            (``None``: interpolate across any gap; KITTI-360 leaves out the poses of frames
+            where the car stands still, so most of its gaps are standstills).
     """
 
     def __init__(
@@ -97,8 +100,10 @@ class Kitti360Dataset(Dataset):
         traversable_classes: Seq[str] = ("road",),
         ignore_classes: Seq[str] = ("unlabeled", "ego vehicle", "rectification border", "out of roi", "sky"),
         frame_rate: float = 10.0,
+        max_pose_gap_s: float | None = None,
     ):
         super().__init__(root=root, split=split, sequences=sequences)
+        self.max_pose_gap_s = None if max_pose_gap_s is None else float(max_pose_gap_s)
         self.calib_root = None if calib_root in (None, "") else str(calib_root)
         self.class_map = ClassMap(KITTI360_CLASSES, traversable_classes, ignore_classes)
         self.frame_rate = float(frame_rate)
@@ -138,7 +143,10 @@ class Kitti360Dataset(Dataset):
         shift = np.eye(4)
         shift[:3, 3] = np.linalg.solve(K, P[:, 3])
         T_cam_velo = np.linalg.inv(T_velo_cam)
-        calib = Calib(K=K, T_cam_lidar=shift @ R_rect @ T_cam_velo, image_size=(int(W), int(H)))
+        try:
+            calib = Calib(K=K, T_cam_lidar=shift @ R_rect @ T_cam_velo, image_size=(int(W), int(H)))
+        except ValueError as e:
+            raise DataError(f"{persp_path} / {velo_path}: {e}") from None
         return calib, T_pose_cam @ T_cam_velo
 
     def _timestamps(self, paths: dict[str, Path], needed: int) -> tuple[np.ndarray, str]:
@@ -183,7 +191,10 @@ class Kitti360Dataset(Dataset):
             if np.any(np.diff(pose_times) <= 0):
                 raise DataError(f"{time_src}: timestamps are not strictly increasing over the posed frames")
             T_world_lidar = batch_to_4x4(pose_rows[:, 1:]) @ T_pose_lidar
-            trajectory = Trajectory(pose_times, T_world_lidar)
+            try:
+                trajectory = Trajectory(pose_times, T_world_lidar, max_gap_s=self.max_pose_gap_s)
+            except ValueError as e:
+                raise DataError(f"{paths['poses']}: {e}") from None
         frame_ids = [f"{i:010d}" for i in idx]
         cmap = self.class_map
         seq: Sequence
@@ -205,9 +216,17 @@ class Kitti360Dataset(Dataset):
                 gt=cmap(pix) if pix is not None else None, pixel_classes=pix, point_classes=None,
             )  # fmt: skip
 
+        dirs = self.calib_dirs()
+        shared = [paths["poses"], paths["image_times"], paths["scan_times"],
+                  *(find_file(f, dirs, "KITTI-360 calibration")
+                    for f in ("perspective.txt", "calib_cam_to_velo.txt", "calib_cam_to_pose.txt"))]
+
+        def inputs(i: int) -> list[Path]:  # what frame i's label is made from (store fingerprint)
+            return [*shared, paths["images"] / f"{frame_ids[i]}.png", paths["scans"] / f"{frame_ids[i]}.bin"]
+
         seq = Sequence(
             name=name, calib=calib, frame_ids=frame_ids, timestamps=times, trajectory=trajectory,
-            loader=loader,
+            loader=loader, inputs=inputs,
             meta={"dataset": "kitti360", "scene": "urban", "class_names": dict(KITTI360_CLASSES),
                   "timestamp_source": time_src, "posed_frames": len(pose_rows)},
         )  # fmt: skip

@@ -162,9 +162,20 @@ class RellisDataset(Dataset):
 
     def load_calib(self, name: str, image_size: tuple[int, int]) -> Calib:
         dirs = self.calib_dirs(name)
-        K = read_camera_info(find_file("camera_info.txt", dirs, f"RELLIS-3D {name} intrinsics"))
-        T = read_transforms(find_file("transforms.yaml", dirs, f"RELLIS-3D {name} extrinsics"))
-        return Calib(K=K, T_cam_lidar=T @ self._T_file_lidar, image_size=image_size, dist=None)
+        k_path = find_file("camera_info.txt", dirs, f"RELLIS-3D {name} intrinsics")
+        t_path = find_file("transforms.yaml", dirs, f"RELLIS-3D {name} extrinsics")
+        K, T = read_camera_info(k_path), read_transforms(t_path)
+        try:
+            return Calib(K=K, T_cam_lidar=T @ self._T_file_lidar, image_size=image_size, dist=None)
+        except ValueError as e:
+            raise DataError(f"{k_path} / {t_path}: {e}") from None
+
+    def _inputs(self, name: str, seq_dir: Path, names: list[str], frame_ids: list[str]):
+        """``inputs(i)``: the files frame ``i``'s label is made from (label store fingerprint)."""
+        dirs = self.calib_dirs(name)
+        shared = [next((d / f for d in dirs if (d / f).is_file()), dirs[0] / f)  # the file read
+                  for f in ("camera_info.txt", "transforms.yaml", "poses.txt")]
+        return lambda i: [*shared, seq_dir / IMAGE_DIR / names[i], seq_dir / SCAN_DIR / f"{frame_ids[i]}.bin"]
 
     # -- sequence -------------------------------------------------------------------------
     def load_sequence(self, name: str) -> Sequence:
@@ -217,7 +228,7 @@ class RellisDataset(Dataset):
 
         seq = Sequence(
             name=name, calib=calib, frame_ids=frame_ids, timestamps=times, trajectory=trajectory,
-            loader=loader,
+            loader=loader, inputs=self._inputs(name, seq_dir, names, frame_ids),
             meta={"dataset": "rellis", "scene": "off-road", "class_names": dict(RELLIS_CLASSES),
                   "scan_indices": idx.tolist(), "images_without_scan": len(images) - len(idx)},
         )  # fmt: skip
@@ -240,7 +251,10 @@ class RellisDataset(Dataset):
                 f"{path}: {len(rows)} pose rows but scan index {need - 1} needs at least {need} "
                 "(row k is the pose of scan k)"
             )
-        if self.dense_trajectory and len(idx) > 1:
-            scan = np.arange(idx[0], idx[-1] + 1)
-            return Trajectory(np.interp(scan, idx, times), batch_to_4x4(rows[scan]) @ self._T_file_lidar)
-        return Trajectory(times, batch_to_4x4(rows[idx]) @ self._T_file_lidar)
+        try:  # a non-rigid pose is an error naming the file
+            if self.dense_trajectory and len(idx) > 1:
+                scan = np.arange(idx[0], idx[-1] + 1)
+                return Trajectory(np.interp(scan, idx, times), batch_to_4x4(rows[scan]) @ self._T_file_lidar)
+            return Trajectory(times, batch_to_4x4(rows[idx]) @ self._T_file_lidar)
+        except ValueError as e:
+            raise DataError(f"{path}: {e}") from None
