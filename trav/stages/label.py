@@ -102,7 +102,7 @@ def run_label(ctx: RunContext) -> dict[str, float]:
                     store.skip(key, str(e), fp)
                     n_skip += 1
                     status = "skipped"
-                except DataError as e:
+                except (DataError, OSError) as e:  # OSError: an unreadable file (permissions, I/O)
                     store.skip(key, f"{DATA_ERROR}: {e}", fp)
                     log.warning("frame %s skipped: %s", key, e)
                     n_skip, n_bad, status = n_skip + 1, n_bad + 1, "skipped"
