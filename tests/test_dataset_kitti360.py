@@ -248,3 +248,11 @@ def test_pose_gap_limit(root: Path):
     assert Kitti360Dataset(root=str(root)).load_sequence(DRIVE).pose_valid.tolist() == [False, True, True, True, True]
     seq = Kitti360Dataset(root=str(root), max_pose_gap_s=0.15).load_sequence(DRIVE)
     assert seq.pose_valid.tolist() == [False, True, True, False, True]
+
+
+def test_label_image_of_another_size_names_the_file(root: Path):
+    sem = root / "data_2d_semantics" / "train" / DRIVE / "image_00" / "semantic" / "0000000002.png"
+    assert sem.is_file()
+    cv2.imwrite(str(sem), np.zeros((H // 2, W // 2), np.uint8))
+    with pytest.raises(DataError, match=r"0000000002\.png.*label image is 32x20"):
+        Kitti360Dataset(root=str(root)).load_sequence(DRIVE)[2]

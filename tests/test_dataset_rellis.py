@@ -278,3 +278,11 @@ def test_fingerprint_follows_the_frame_files_and_poses(drive: Path):
     (poses,) = drive.rglob("poses.txt")
     os.utime(poses, ns=(1, 1))
     assert all(a != b for a, b in zip(after, [seq.fingerprint(i) for i in range(len(seq))], strict=True))
+
+
+def test_label_image_of_another_size_names_the_file(drive: Path):
+    (lab,) = (drive / "Rellis-3D" / "00000" / "pylon_camera_node_label_id").glob(f"{image_name(4)}.png")
+    cv2.imwrite(str(lab), np.zeros((H // 2, W // 2), np.uint8))
+    seq = RellisDataset(root=str(drive)).load_sequence("00000")
+    with pytest.raises(DataError, match=rf"{lab.name}.*label image is {W // 2}x{H // 2}"):
+        seq[2]

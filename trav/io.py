@@ -113,6 +113,15 @@ def read_mask(path: str | Path) -> np.ndarray:
     return m.astype(np.int32)
 
 
+def check_label_size(label: np.ndarray, image: np.ndarray, path: str | Path) -> np.ndarray:
+    """``label`` (H, W) returned unchanged when it has ``image``'s (H, W, 3) size; otherwise a
+    :class:`DataError` naming ``path`` (a label image is never resized to fit)."""
+    if label.shape[:2] != image.shape[:2]:
+        raise DataError(f"{path}: label image is {label.shape[1]}x{label.shape[0]} but its camera "
+                        f"image is {image.shape[1]}x{image.shape[0]}; write it at the image's size")
+    return label
+
+
 def write_png(path: str | Path, array: np.ndarray, *, rgb: bool = False) -> None:
     """Write a uint8/uint16 array as PNG atomically; ``rgb=True`` for (H, W, 3) RGB input."""
     arr = cv2.cvtColor(array, cv2.COLOR_RGB2BGR) if rgb else array

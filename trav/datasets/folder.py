@@ -12,7 +12,14 @@ import yaml
 from trav.data import Calib, Frame, Sequence, Trajectory
 from trav.datasets.base import Dataset
 from trav.datasets.classes import ClassMap
-from trav.io import DataError, read_image, read_mask, read_point_labels, read_scan_raw
+from trav.io import (
+    DataError,
+    check_label_size,
+    read_image,
+    read_mask,
+    read_point_labels,
+    read_scan_raw,
+)
 from trav.registry import DATASETS
 
 IMAGE_EXTS = (".png", ".jpg", ".jpeg")
@@ -128,14 +135,6 @@ def _read_poses(path: Path, timestamps: np.ndarray) -> Trajectory:
         f"{path}: {arr.shape[1]} columns per row; expected 8 (TUM: t tx ty tz qx qy qz qw) "
         "or 12 (row-major 3x4 per frame)"
     )
-
-
-def check_label_size(label: np.ndarray, image: np.ndarray, path: Path) -> np.ndarray:
-    """``label`` (H, W) unchanged if it has the image's size; DataError naming ``path`` else."""
-    if label.shape[:2] != image.shape[:2]:
-        raise DataError(f"{path}: label image is {label.shape[1]}x{label.shape[0]} but its camera "
-                        f"image is {image.shape[1]}x{image.shape[0]}; write it at the image's size")
-    return label
 
 
 @DATASETS.register("folder")

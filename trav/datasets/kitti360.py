@@ -39,7 +39,7 @@ from trav.datasets.calib_io import (
     unique_dirs,
 )
 from trav.datasets.classes import ClassMap
-from trav.io import DataError, read_image, read_mask
+from trav.io import DataError, check_label_size, read_image, read_mask
 from trav.registry import DATASETS
 
 #: KITTI-360 semantic label ids (``kitti360scripts/helpers/labels.py``, cityscapes-style ids
@@ -208,7 +208,7 @@ class Kitti360Dataset(Dataset):
                 )
             points, _ = read_scan_with_labels(paths["scans"] / f"{fid}.bin")
             sem = paths["semantic"] / f"{fid}.png"
-            pix = read_mask(sem) if sem.is_file() else None
+            pix = check_label_size(read_mask(sem), image, sem) if sem.is_file() else None
             return Frame(
                 image=image, points=points, calib=calib,
                 pose=seq.poses[i].copy() if seq.pose_valid[i] else None,

@@ -42,7 +42,7 @@ from trav.datasets.calib_io import (
     unique_dirs,
 )
 from trav.datasets.classes import ClassMap
-from trav.io import DataError, read_image, read_mask
+from trav.io import DataError, check_label_size, read_image, read_mask
 from trav.registry import DATASETS
 
 #: The RELLIS-3D ontology (``ontology.yaml`` of the dataset's tool repository).
@@ -218,7 +218,7 @@ class RellisDataset(Dataset):
             # p_lidar = T_lidar_file p_file; the rotation is its own inverse (R^-1 = R^T = R)
             points[:, :3] = points[:, :3] @ self._T_file_lidar[:3, :3].astype(np.float32)
             lab_path = seq_dir / PIXEL_LABEL_DIR / f"{stem}.png"
-            pix = read_mask(lab_path) if lab_path.is_file() else None
+            pix = check_label_size(read_mask(lab_path), image, lab_path) if lab_path.is_file() else None
             return Frame(
                 image=image, points=points, calib=calib,
                 pose=seq.poses[i].copy() if seq.pose_valid[i] else None,
