@@ -151,10 +151,13 @@ def seed_worker(worker_id: int) -> None:
     """DataLoader ``worker_init_fn``: give the worker's copy of the dataset its own augmentation
     stream. Each worker is forked with the parent's ``rng`` state, so without this every worker
     would flip and crop its frames exactly like the others. ``torch``'s per-worker seed (the
-    loader generator's base seed + worker id) keeps a seeded run reproducible."""
+    loader generator's base seed + worker id) keeps a seeded run reproducible; the DDP rank is
+    mixed in so that ranks do not repeat each other either."""
     info = torch.utils.data.get_worker_info()
     if info is not None and hasattr(info.dataset, "rng"):
-        info.dataset.rng = np.random.default_rng(info.seed)
+        dist = torch.distributed
+        rank = dist.get_rank() if dist.is_available() and dist.is_initialized() else 0
+        info.dataset.rng = np.random.default_rng([info.seed, rank])
 
 
 def make_loader(ds: LabelledFrames, *, batch_size: int, shuffle: bool, num_workers: int = 0, seed: int = 0) -> DataLoader:

@@ -94,9 +94,9 @@ def run_label(ctx: RunContext) -> dict[str, float]:
             status = store.status(key, fp)
             frame = None
             if status is None or bool(lcfg.overwrite):
-                t0 = time.perf_counter()
                 try:  # reading the frame is inside the guard: one bad file skips one frame
                     frame = seq[i]
+                    t0 = time.perf_counter()  # label/seconds_per_frame times the labeler only
                     result = labeler.label(seq, frame)
                 except SkipFrame as e:
                     store.skip(key, str(e), fp)
