@@ -21,6 +21,7 @@ touches the RGB image only.
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Sequence as Seq
 
 import cv2
@@ -36,6 +37,7 @@ from trav.labelers.store import LabelStore
 from trav.losses.refined import mask_conflicts
 
 IGNORE = 255
+log = logging.getLogger("trav.datamodule")
 
 
 def rasterise_sparse(uv: np.ndarray, labels: np.ndarray, size_hw: tuple[int, int], scale: tuple[float, float]) -> np.ndarray:
@@ -76,9 +78,15 @@ class LabelledFrames(TorchDataset):
         self.crop_scale, self.jitter = crop_scale, float(jitter)
         self.rng = np.random.default_rng(seed)
         index = [(k, i) for k, s in enumerate(self.sequences) for i in range(len(s))]
-        if store is not None:
-            done = set(store.labelled())
-            index = [(k, i) for k, i in index if self.key(k, i) in done]
+        if store is not None:  # only whole labels made from today's input files
+            files = set(store.labelled())
+            with_file = [(k, i) for k, i in index if self.key(k, i) in files]
+            index = [(k, i) for k, i in with_file
+                     if store.status(self.key(k, i), self.sequences[k].fingerprint(i)) == "ok"]
+            if len(index) < len(with_file):
+                log.warning("%d of %d labels in %s are stale (their input files changed) or corrupt "
+                            "and are left out; rerun stages=[label] to relabel them",
+                            len(with_file) - len(index), len(with_file), store.root)
         self.index = index
 
     def key(self, k: int, i: int) -> str:
@@ -139,11 +147,25 @@ class LabelledFrames(TorchDataset):
         return np.ascontiguousarray(image), np.ascontiguousarray(lidar), {n: np.ascontiguousarray(m) for n, m in maps.items()}
 
 
+def seed_worker(worker_id: int) -> None:
+    """DataLoader ``worker_init_fn``: give the worker's copy of the dataset its own augmentation
+    stream. Each worker is forked with the parent's ``rng`` state, so without this every worker
+    would flip and crop its frames exactly like the others. ``torch``'s per-worker seed (the
+    loader generator's base seed + worker id) keeps a seeded run reproducible; the DDP rank is
+    mixed in so that ranks do not repeat each other either."""
+    info = torch.utils.data.get_worker_info()
+    if info is not None and hasattr(info.dataset, "rng"):
+        dist = torch.distributed
+        rank = dist.get_rank() if dist.is_available() and dist.is_initialized() else 0
+        info.dataset.rng = np.random.default_rng([info.seed, rank])
+
+
 def make_loader(ds: LabelledFrames, *, batch_size: int, shuffle: bool, num_workers: int = 0, seed: int = 0) -> DataLoader:
     g = torch.Generator()
     g.manual_seed(seed)
     return DataLoader(ds, batch_size=batch_size, shuffle=shuffle, num_workers=num_workers,
-                      generator=g, drop_last=False, persistent_workers=num_workers > 0)
+                      generator=g, drop_last=False, persistent_workers=num_workers > 0,
+                      worker_init_fn=seed_worker)
 
 
 class TravDataModule(pl.LightningDataModule):
