@@ -68,12 +68,34 @@ def test_truncated_bin(folder_drive: Path):
         _seq(folder_drive)[1]
 
 
-def test_nan_points(folder_drive: Path):
+def test_nan_records_are_no_returns(folder_drive: Path):
+    """Organised Ouster / ROS clouds mark no-returns with NaN: dropped and counted like x=y=z=0
+    records, per-point labels kept aligned; a NaN intensity of a real return becomes 0."""
     p = folder_drive / "s0" / "lidar" / "0001.bin"
-    a = np.fromfile(p, "<f4")
-    a[5] = np.nan
+    a = np.fromfile(p, "<f4").reshape(-1, 4)
+    n = len(a)
+    assert np.any(a[:, :3] != 0, axis=1).all()  # the fixture's scan has no no-return yet
+    a[3, :3] = np.nan  # a NaN no-return
+    a[7, 1] = np.inf  # an inf one
+    a[9, :3] = 0.0  # a zero one
+    a[11, 3] = np.nan  # a real return with a NaN intensity
     a.tofile(p)
-    with pytest.raises(DataError, match=r"0001\.bin.*NaN"):
+    f = _seq(folder_drive)[1]
+    keep = np.ones(n, bool)
+    keep[[3, 7, 9]] = False
+    assert len(f.points) == n - 3 and f.no_returns == 3
+    np.testing.assert_array_equal(f.points[:, :3], a[keep, :3])
+    assert np.isfinite(f.points).all() and f.points[11 - 3, 3] == 0.0
+    labels = (np.fromfile(folder_drive / "s0" / "point_classes" / "0001.label", "<u4") & 0xFFFF)
+    np.testing.assert_array_equal(f.point_classes, labels[keep])
+
+
+def test_scan_of_only_nan_is_an_error(folder_drive: Path):
+    p = folder_drive / "s0" / "lidar" / "0001.bin"
+    a = np.fromfile(p, "<f4").reshape(-1, 4)
+    a[:, :3] = np.nan
+    a.tofile(p)
+    with pytest.raises(DataError, match=r"0001\.bin.*no valid points"):
         _seq(folder_drive)[1]
 
 

@@ -18,14 +18,54 @@ class DataError(ValueError):
     """A data file is missing, unreadable or malformed. The message names the file."""
 
 
+def returns_mask(records: np.ndarray) -> np.ndarray:
+    """The no-return rule every adapter and the bag importer share: which records of a raw scan
+    are real returns.
+
+    LiDAR drivers mark a beam that saw nothing either with NaN/inf coordinates (organised
+    Ouster / ROS clouds) or with ``x = y = z = 0`` (KITTI-style files of organised scans);
+    both are no-returns. Args: ``records`` (N, 3+) float, x, y, z first. Returns (N,) bool,
+    True where x, y, z are all finite and not all zero. (A non-finite intensity of a real
+    return is not a no-return: :func:`drop_no_returns` sets it to 0.)
+    """
+    r = np.asarray(records)
+    xyz = r[:, :3]
+    return np.isfinite(xyz).all(axis=1) & np.any(xyz != 0, axis=1)
+
+
+def drop_no_returns(records: np.ndarray, path: str | Path, *, allow_empty: bool = False
+                    ) -> tuple[np.ndarray, np.ndarray]:
+    """Apply :func:`returns_mask` to a raw (N, 4) scan.
+
+    Returns ``(points (M, 4) float32 C-contiguous, keep (N,) bool)``; ``keep`` lets per-record
+    labels follow the kept points. A non-finite intensity becomes 0. Raises
+    :class:`DataError` naming ``path`` when no record is a return (unless ``allow_empty``).
+    """
+    keep = returns_mask(records)
+    if not keep.any() and not allow_empty:
+        raise DataError(f"{path}: scan has no valid points ({len(records)} records, all empty, "
+                        "zero or NaN no-returns)")
+    pts = np.array(records[keep], dtype=np.float32)
+    bad_i = ~np.isfinite(pts[:, 3])
+    if bad_i.any():
+        pts[bad_i, 3] = 0.0
+    return np.ascontiguousarray(pts), keep
+
+
 def read_scan(path: str | Path, *, allow_empty: bool = False) -> np.ndarray:
     """Read a KITTI-style scan: little-endian float32 records ``x, y, z, intensity``.
 
-    Returns (N, 4) float32 in the LiDAR frame with exact-zero returns (``x=y=z=0``, the
-    "no return" of organised Ouster scans) removed. Raises :class:`DataError` for a missing
-    file, a size that is not a multiple of 16 bytes, NaN/inf values, or (unless
-    ``allow_empty``) a scan with no valid point.
+    Returns (N, 4) float32 in the LiDAR frame with the no-returns (NaN/inf or ``x=y=z=0``
+    records, :func:`returns_mask`) removed. Raises :class:`DataError` for a missing file, a
+    size that is not a multiple of 16 bytes, or (unless ``allow_empty``) a scan with no valid
+    point.
     """
+    return drop_no_returns(read_scan_raw(path), path, allow_empty=allow_empty)[0]
+
+
+def read_scan_raw(path: str | Path) -> np.ndarray:
+    """Like :func:`read_scan` but keeps every record (no-returns included), for per-point
+    labels that index the file's records one to one. Returns (N, 4) float32."""
     path = Path(path)
     if not path.is_file():
         raise DataError(f"{path}: LiDAR scan not found")
@@ -35,25 +75,6 @@ def read_scan(path: str | Path, *, allow_empty: bool = False) -> np.ndarray:
             f"{path}: size {size} bytes is not a multiple of 16 (x,y,z,intensity float32); "
             "the file is truncated or not a KITTI-style .bin"
         )
-    pts = np.fromfile(path, dtype="<f4").reshape(-1, 4)
-    if not np.all(np.isfinite(pts)):
-        bad = int((~np.isfinite(pts)).any(axis=1).sum())
-        raise DataError(f"{path}: {bad} of {len(pts)} points contain NaN or inf")
-    pts = pts[np.any(pts[:, :3] != 0, axis=1)]
-    if len(pts) == 0 and not allow_empty:
-        raise DataError(f"{path}: scan has no valid points (empty or all zeros)")
-    return np.ascontiguousarray(pts, dtype=np.float32)
-
-
-def read_scan_raw(path: str | Path) -> np.ndarray:
-    """Like :func:`read_scan` but keeps every record (zeros included), for per-point labels
-    that index the file's records one to one. Returns (N, 4) float32."""
-    path = Path(path)
-    if not path.is_file():
-        raise DataError(f"{path}: LiDAR scan not found")
-    size = path.stat().st_size
-    if size % 16:
-        raise DataError(f"{path}: size {size} bytes is not a multiple of 16 (x,y,z,intensity float32)")
     return np.fromfile(path, dtype="<f4").reshape(-1, 4)
 
 

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from trav.io import DataError, read_point_labels, read_scan_raw
+from trav.io import DataError, drop_no_returns, read_point_labels, read_scan_raw
 
 
 def find_file(name: str, dirs: Iterable[str | Path], what: str) -> Path:
@@ -146,19 +146,15 @@ def read_scan_with_labels(
     """A KITTI-style scan with its optional SemanticKITTI-style per-record labels.
 
     Returns ``(points (N, 4) float32 x,y,z,intensity in the LiDAR frame, classes (N,) int32 or
-    None)`` with exact-zero "no return" records removed from both, so the labels stay aligned
-    with the kept points. ``label_path`` that does not exist gives ``None`` labels. Raises
-    :class:`DataError` (naming the file) for a truncated scan, NaN/inf values, a label count
-    that differs from the record count, or a scan with no valid point.
+    None)`` with the no-return records (NaN/inf or x=y=z=0, :func:`trav.io.returns_mask`)
+    removed from both, so the labels stay aligned with the kept points. ``label_path`` that
+    does not exist gives ``None`` labels. Raises :class:`DataError` (naming the file) for a
+    truncated scan, a label count that differs from the record count, or a scan with no
+    valid point.
     """
     raw = read_scan_raw(bin_path)
-    if not np.all(np.isfinite(raw)):
-        bad = int((~np.isfinite(raw)).any(axis=1).sum())
-        raise DataError(f"{bin_path}: {bad} of {len(raw)} points contain NaN or inf")
-    keep = np.any(raw[:, :3] != 0, axis=1)
-    if not keep.any():
-        raise DataError(f"{bin_path}: scan has no valid points (empty or all zeros)")
+    points, keep = drop_no_returns(raw, bin_path)
     classes = None
     if label_path is not None and Path(label_path).is_file():
         classes = read_point_labels(label_path, n_points=len(raw))[keep]
-    return np.ascontiguousarray(raw[keep], dtype=np.float32), classes
+    return points, classes

@@ -14,6 +14,8 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+from trav.io import drop_no_returns
+
 
 class BagImportError(ValueError):
     """The bag cannot be imported as asked. The message names the topic, frame or file and
@@ -110,9 +112,8 @@ def pointcloud2_to_points(msg, topic: str, *, intensity_scale: float = 1.0) -> n
         pts[:, k] = rec[n]
     if inten:
         pts[:, 3] = rec[inten].astype(np.float64) * intensity_scale
-        pts[~np.isfinite(pts[:, 3]), 3] = 0.0
-    keep = np.all(np.isfinite(pts[:, :3]), axis=1) & np.any(pts[:, :3] != 0, axis=1)
-    return np.ascontiguousarray(pts[keep])
+    # the folder readers' rule (trav.io.returns_mask): NaN/inf or all-zero xyz = no return
+    return drop_no_returns(pts, topic, allow_empty=True)[0]
 
 
 def image_to_rgb(msg, topic: str) -> np.ndarray:
