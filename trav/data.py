@@ -38,6 +38,11 @@ def check_rigid(T: np.ndarray, what: str, tol: float = 1e-4) -> None:
                          f"det={np.linalg.det(R):.4f}")
 
 
+#: accepted ``distortion_model`` names -> the model they mean (ROS CameraInfo names included)
+DISTORTION_MODELS = {"plumb_bob": "plumb_bob", "rational_polynomial": "plumb_bob",
+                     "equidistant": "equidistant", "fisheye": "equidistant"}
+
+
 @dataclass(frozen=True)
 class Calib:
     """Camera intrinsics and the camera-LiDAR extrinsic.
@@ -55,6 +60,11 @@ class Calib:
             under the robot), or ``None``. Where given, geometry (step/slope, footprint height,
             BEV, maps) runs in the base frame; without it the LiDAR frame is assumed level and
             forward-facing.
+        distortion_model: ``"plumb_bob"`` (OpenCV's pinhole model; ``dist`` may hold its 4, 5,
+            8 (rational) or 12/14 (thin-prism, tilt) coefficients; ROS's
+            ``"rational_polynomial"`` is accepted as the same model) or ``"equidistant"``
+            (fisheye, ``cv2.fisheye``: ``dist`` = ``(k1, k2, k3, k4)``, zeros meaning the
+            ideal equidistant lens ``r = f * theta``; ``"fisheye"`` is accepted as the same).
     """
 
     K: np.ndarray
@@ -63,6 +73,7 @@ class Calib:
     dist: np.ndarray | None = None
     lidar_height: float | None = None
     T_base_lidar: np.ndarray | None = None
+    distortion_model: str = "plumb_bob"
 
     def __post_init__(self) -> None:
         K = np.asarray(self.K, dtype=np.float64)
@@ -81,8 +92,21 @@ class Calib:
         object.__setattr__(self, "K", K)
         object.__setattr__(self, "T_cam_lidar", T)
         object.__setattr__(self, "image_size", (W, H))
-        if self.dist is not None:
+        model = DISTORTION_MODELS.get(str(self.distortion_model))
+        if model is None:
+            raise ValueError(f"Calib.distortion_model {self.distortion_model!r} is not one of "
+                             f"{sorted(DISTORTION_MODELS)}")
+        object.__setattr__(self, "distortion_model", model)
+        if model == "equidistant":
+            d = np.zeros(4) if self.dist is None else np.asarray(self.dist, dtype=np.float64).ravel()
+            if len(d) > 4 and np.any(d[4:] != 0):
+                raise ValueError(f"Calib.dist of the equidistant model has 4 coefficients "
+                                 f"(k1, k2, k3, k4), got {len(d)}: {d.tolist()}")
+            object.__setattr__(self, "dist", np.pad(d[:4], (0, 4 - len(d[:4]))))
+        elif self.dist is not None:
             d = np.asarray(self.dist, dtype=np.float64).ravel()
+            if not np.all(np.isfinite(d)):
+                raise ValueError("Calib.dist contains NaN or inf")
             object.__setattr__(self, "dist", d if np.any(d != 0) else None)
         if self.T_base_lidar is not None:
             Tb = np.asarray(self.T_base_lidar, dtype=np.float64)
@@ -101,6 +125,16 @@ class Calib:
     def T_lidar_cam(self) -> np.ndarray:
         return np.linalg.inv(self.T_cam_lidar)
 
+    @property
+    def T_geo_lidar(self) -> np.ndarray:
+        """(4, 4) float64: LiDAR frame -> the frame geometry runs in (step/slope, footprint
+        ground, BEV): ``T_base_lidar`` when given, else the identity (LiDAR frame)."""
+        return np.eye(4) if self.T_base_lidar is None else self.T_base_lidar
+
+    @property
+    def is_fisheye(self) -> bool:
+        return self.distortion_model == "equidistant"
+
     def scaled(self, sx: float, sy: float | None = None) -> Calib:
         """The calibration of the same camera with the image resized by ``(sx, sy)``."""
         sy = sx if sy is None else sy
@@ -109,7 +143,7 @@ class Calib:
         K[1] *= sy
         W, H = self.image_size
         return Calib(K, self.T_cam_lidar, (round(W * sx), round(H * sy)), self.dist,
-                     self.lidar_height, self.T_base_lidar)
+                     self.lidar_height, self.T_base_lidar, self.distortion_model)
 
 
 def frame_key(sequence: str, frame_id: str) -> str:
@@ -135,6 +169,10 @@ class Frame:
         gt: optional (H, W) uint8 traversability ground truth: 1 traversable, 0 not, 255 ignore.
         pixel_classes: optional (H, W) int32 semantic class ids (the dataset's ontology).
         point_classes: optional (N,) int32 per-point class ids (same ontology as pixels).
+        ego_mask: optional (H, W) bool, True on pixels that show the robot's own body (the
+            sequence's static ``ego_mask.png``); labels, losses and metrics ignore them.
+        no_returns: how many records of the raw scan were no-returns (NaN/inf or x=y=z=0)
+            and are not in ``points`` (0 where the source has none or does not say).
     """
 
     image: np.ndarray
@@ -148,6 +186,8 @@ class Frame:
     gt: np.ndarray | None = None
     pixel_classes: np.ndarray | None = None
     point_classes: np.ndarray | None = None
+    ego_mask: np.ndarray | None = None
+    no_returns: int = 0
 
     @property
     def key(self) -> str:

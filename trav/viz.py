@@ -57,6 +57,21 @@ def draw_points(image: np.ndarray, uv: np.ndarray, colors: np.ndarray, radius: i
     return out
 
 
+EGO_MAGENTA = (230, 40, 230)
+
+
+def ego_overlay(image: np.ndarray, ego: np.ndarray) -> np.ndarray:
+    """The robot's own body (``ego`` (H, W) bool) hatched in magenta with its outline, so a
+    person sees at a glance which pixels the labels ignore; returns a new uint8 image."""
+    m = np.asarray(ego, bool)
+    H, W = m.shape
+    rr, cc = np.mgrid[:H, :W]
+    hatch = m & (((rr + cc) // max(2, round(min(H, W) / 80))) % 2 == 0)
+    out = overlay_mask(image, hatch, EGO_MAGENTA, 0.6)
+    out[mask_outline(m, 1) & m] = EGO_MAGENTA
+    return out
+
+
 def mask_outline(mask: np.ndarray, thickness: int = 2) -> np.ndarray:
     """(H, W) bool -> (H, W) bool of the mask's boundary pixels."""
     m = mask.astype(np.uint8)

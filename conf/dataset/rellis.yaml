@@ -11,6 +11,7 @@ traversable_classes: [dirt, grass, asphalt, concrete, mud, rubble]   # -> GT 1
 ignore_classes: [sky, void]  # -> GT 255; every other class -> 0
 dense_trajectory: true       # trajectory from every scan (times interpolated by scan index), not only imaged ones
 rotate_lidar_180: true       # Ouster frame is x-backward; turn it into trav's x-forward LiDAR frame
+base_height: ${.footprint.sensor_height}   # h: Ouster above ground -> calib T_base_lidar (x forward, z up, on the ground); null: none
 # The robot that recorded the drive (paper Sec. III-A-1). Not passed to the adapter.
 footprint:
   sensor_height: 1.2         # h: Ouster above ground on the Clearpath Warthog (ground at z~-1.2 m in the sample)

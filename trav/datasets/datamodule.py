@@ -11,6 +11,7 @@ contract of ``trav.models``:
                    LiDAR labels set to 255 (the refined-loss mask, paper Sec. III-B-2)
 * ``sparse``       (H, W) uint8 sparse LiDAR labels rasterised, 255 where there is none
 * ``gt``           (H, W) uint8 ground truth (all 255 where the split has none)
+  (``dense``, ``sparse`` and ``gt`` are 255 on the robot's own body, ``Frame.ego_mask``)
 * ``valid_gt``     () bool whether ``gt`` is real
 
 Augmentations keep the two modalities aligned: a horizontal flip flips every map and negates
@@ -105,6 +106,9 @@ class LabelledFrames(TorchDataset):
         has_gt = frame.gt is not None
         gt = cv2.resize(frame.gt, (W, H), interpolation=cv2.INTER_NEAREST) if has_gt else np.full((H, W), IGNORE, np.uint8)
         maps = {"dense": dense, "sparse": sparse, "gt": gt}
+        if frame.ego_mask is not None:  # the robot's body: ignored by the loss and the metrics
+            ego = cv2.resize(frame.ego_mask.astype(np.uint8), (W, H), interpolation=cv2.INTER_NEAREST) > 0
+            maps = {n: np.where(ego, np.uint8(IGNORE), m).astype(np.uint8) for n, m in maps.items()}
         if self.augment:
             image, lidar, maps = self._augment(image, lidar, maps)
         maps["dense_masked"] = mask_conflicts(maps["dense"], maps["sparse"], radius=self.sparse_dilation)

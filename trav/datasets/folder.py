@@ -11,7 +11,14 @@ import yaml
 from trav.data import Calib, Frame, Sequence, Trajectory
 from trav.datasets.base import Dataset
 from trav.datasets.classes import ClassMap
-from trav.io import DataError, read_image, read_mask, read_point_labels, read_scan_raw
+from trav.io import (
+    DataError,
+    drop_no_returns,
+    read_image,
+    read_mask,
+    read_point_labels,
+    read_scan_raw,
+)
 from trav.registry import DATASETS
 
 IMAGE_EXTS = (".png", ".jpg", ".jpeg")
@@ -30,7 +37,8 @@ def read_yaml(path: Path, what: str) -> dict:
 
 
 def read_calib_yaml(path: Path) -> Calib:
-    """Parse a folder-format ``calib.yaml`` (keys K, T_cam_lidar, image_size, dist, lidar_height)."""
+    """Parse a folder-format ``calib.yaml`` (keys K, T_cam_lidar, image_size; optional dist,
+    distortion_model, lidar_height, T_base_lidar: docs/folder-format.md)."""
     data = read_yaml(path, "calibration file")
     missing = [k for k in ("K", "T_cam_lidar", "image_size") if k not in data]
     if missing:
@@ -42,6 +50,9 @@ def read_calib_yaml(path: Path) -> Calib:
             image_size=tuple(data["image_size"]),
             dist=None if data.get("dist") is None else np.array(data["dist"], dtype=np.float64),
             lidar_height=None if data.get("lidar_height") is None else float(data["lidar_height"]),
+            T_base_lidar=None if data.get("T_base_lidar") is None
+            else np.array(data["T_base_lidar"], dtype=np.float64),
+            distortion_model=str(data.get("distortion_model") or "plumb_bob"),
         )
     except (ValueError, TypeError) as e:
         raise DataError(f"{path}: malformed calibration: {e}") from None
@@ -57,9 +68,30 @@ def write_calib_yaml(path: Path, calib: Calib) -> None:
     }
     if calib.dist is not None:
         data["dist"] = calib.dist.tolist()
+    if calib.distortion_model != "plumb_bob":
+        data["distortion_model"] = calib.distortion_model
     if calib.lidar_height is not None:
         data["lidar_height"] = float(calib.lidar_height)
+    if calib.T_base_lidar is not None:
+        data["T_base_lidar"] = calib.T_base_lidar.tolist()
     atomic_write_text(path, yaml.safe_dump(data, sort_keys=False))
+
+
+def read_ego_mask(path: Path, image_size: tuple[int, int]) -> np.ndarray:
+    """``<seq>/ego_mask.png`` -> (H, W) bool, True on the robot's own body.
+
+    A single-channel PNG of the camera's size ``image_size`` (W, H): 255 where the image shows
+    the robot (bumper, tracks, bonnet), 0 elsewhere. Raises :class:`DataError` naming the file
+    for another size or another value."""
+    m = read_mask(path)
+    if m.shape[::-1] != tuple(image_size):
+        raise DataError(f"{path}: ego mask is {m.shape[1]}x{m.shape[0]} but calib.yaml says "
+                        f"image_size {list(image_size)}; draw it on a frame of this camera")
+    bad = np.setdiff1d(np.unique(m), [0, 255])
+    if len(bad):
+        raise DataError(f"{path}: ego mask values must be 0 (scene) or 255 (robot body), found "
+                        f"{bad[:5].tolist()}; save it without anti-aliasing (threshold at 128)")
+    return m == 255
 
 
 def read_table(path: Path, what: str) -> list[list[str]]:
@@ -174,12 +206,16 @@ class FolderDataset(Dataset):
             raise DataError(
                 f"{seq_dir / 'images'}: no image for {len(missing)} listed frames (first: {missing[0]})"
             )
+        ego_path = seq_dir / "ego_mask.png"
+        ego = read_ego_mask(ego_path, calib.image_size) if ego_path.is_file() else None
         seq = Sequence(name, calib, frame_ids, stamps, traj, loader=lambda i: None, meta={})
-        seq.loader = lambda i: self._load_frame(seq, seq_dir, images[frame_ids[i]], i)
+        seq.loader = lambda i: self._load_frame(seq, seq_dir, images[frame_ids[i]], i, ego)
         seq.meta["class_names"] = self.class_names
+        seq.meta["ego_mask_share"] = 0.0 if ego is None else float(ego.mean())
         return seq
 
-    def _load_frame(self, seq: Sequence, seq_dir: Path, image_path: Path, i: int) -> Frame:
+    def _load_frame(self, seq: Sequence, seq_dir: Path, image_path: Path, i: int,
+                    ego: np.ndarray | None = None) -> Frame:
         fid = seq.frame_ids[i]
         image = read_image(image_path)
         if image.shape[1::-1] != seq.calib.image_size:
@@ -189,11 +225,7 @@ class FolderDataset(Dataset):
             )
         scan_path = seq_dir / "lidar" / f"{fid}.bin"
         raw = read_scan_raw(scan_path)
-        if not np.all(np.isfinite(raw)):
-            raise DataError(f"{scan_path}: scan contains NaN or inf values")
-        keep = np.any(raw[:, :3] != 0, axis=1)
-        if not keep.any():
-            raise DataError(f"{scan_path}: scan has no valid points (empty or all zeros)")
+        points, keep = drop_no_returns(raw, scan_path)
         point_classes = None
         pc_path = seq_dir / "point_classes" / f"{fid}.label"
         if pc_path.is_file():
@@ -208,9 +240,11 @@ class FolderDataset(Dataset):
             gt = read_mask(gt_path).astype(np.uint8)
         elif pixel_classes is not None and self.class_map is not None:
             gt = self.class_map(pixel_classes)
+        if gt is not None and ego is not None and gt.shape == ego.shape:
+            gt = np.where(ego, np.uint8(255), gt).astype(np.uint8)  # the robot's body: ignored
         return Frame(
             image=image,
-            points=np.ascontiguousarray(raw[keep]),
+            points=points,
             calib=seq.calib,
             pose=seq.poses[i] if seq.pose_valid[i] else None,
             timestamp=float(seq.timestamps[i]),
@@ -220,4 +254,6 @@ class FolderDataset(Dataset):
             gt=gt,
             pixel_classes=pixel_classes,
             point_classes=point_classes,
+            ego_mask=ego,
+            no_returns=int(len(raw) - len(points)),
         )

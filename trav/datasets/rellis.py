@@ -20,6 +20,13 @@ RELLIS-3D's Ouster frame has x pointing BACKWARD (y right, z up): the camera loo
 frame is x forward, y left, z up, so by default (``rotate_lidar_180=True``) the adapter turns
 scans 180 degrees about z (x, y -> -x, -y) and composes the calibration and poses with the
 same rotation; projections and per-point labels are unchanged by it.
+
+Base frame: with ``base_height`` (default: the robot's ``footprint.sensor_height``, 1.2 m on
+the Warthog) the calibration gets ``T_base_lidar``, the Ouster's pose in a gravity-aligned,
+x-forward base frame on the ground (a 180-degree turn about z when the scans keep the files'
+x-backward frame, ``rotate_lidar_180=False``; a lift by ``base_height`` either way), so
+step/slope, the footprint and inspect's BEV are in that frame whichever way the scans are
+stored.
 """
 
 from __future__ import annotations
@@ -107,6 +114,8 @@ class RellisDataset(Dataset):
             timestamps), not only from the imaged scans, so footprints see every pose.
         rotate_lidar_180: turn the Ouster frame (x backward) into trav's x-forward LiDAR
             frame (see the module docstring); ``False`` keeps the files' frame.
+        base_height: the Ouster's height (m) above the ground, giving the calibration a
+            ``T_base_lidar`` (module docstring); ``None``: no base frame.
     """
 
     def __init__(
@@ -120,6 +129,7 @@ class RellisDataset(Dataset):
         ignore_classes: Seq[str] = ("sky", "void"),
         dense_trajectory: bool = True,
         rotate_lidar_180: bool = True,
+        base_height: float | None = None,
     ):
         super().__init__(root=root, split=split, sequences=sequences)
         self.calib_root = None if calib_root in (None, "") else str(calib_root)
@@ -127,6 +137,11 @@ class RellisDataset(Dataset):
         self.dense_trajectory = bool(dense_trajectory)
         # T_file_lidar: maps trav-LiDAR-frame points into the files' Ouster frame
         self._T_file_lidar = R_OUSTER_TO_TRAV if rotate_lidar_180 else np.eye(4)
+        self._T_base_lidar = None
+        if base_height is not None:  # base = trav's x-forward frame lifted to the ground
+            lift = np.eye(4)
+            lift[2, 3] = float(base_height)
+            self._T_base_lidar = lift @ R_OUSTER_TO_TRAV @ self._T_file_lidar
 
     def canonical_name(self, name) -> str:
         """"1" or 1 (YAML ints lose their zeros) -> the 5-digit folder name "00001"."""
@@ -164,7 +179,8 @@ class RellisDataset(Dataset):
         dirs = self.calib_dirs(name)
         K = read_camera_info(find_file("camera_info.txt", dirs, f"RELLIS-3D {name} intrinsics"))
         T = read_transforms(find_file("transforms.yaml", dirs, f"RELLIS-3D {name} extrinsics"))
-        return Calib(K=K, T_cam_lidar=T @ self._T_file_lidar, image_size=image_size, dist=None)
+        return Calib(K=K, T_cam_lidar=T @ self._T_file_lidar, image_size=image_size, dist=None,
+                     T_base_lidar=self._T_base_lidar)
 
     # -- sequence -------------------------------------------------------------------------
     def load_sequence(self, name: str) -> Sequence:

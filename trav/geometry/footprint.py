@@ -9,8 +9,17 @@ continuous when poses are far apart (fast driving, low pose rate).
 
 Polygons are built in the world frame and taken to the current frame with
 ``T_lidar_world = inv(T_world_lidar)``; the image mask then goes LiDAR -> camera
-(``calib.T_cam_lidar``), is clipped against the plane ``z_cam = near`` and projected with
-``K`` (and ``calib.dist``); the BEV mask takes the LiDAR-frame xy of the same polygons.
+(``calib.T_cam_lidar``), is clipped against the plane ``z_cam = near`` (and, for a distorted
+lens, against the lens model's field of view, :func:`trav.geometry.projection.fov_radius`)
+and projected with ``K`` and the lens model; the BEV mask takes the xy of the same polygons in
+the current geometry frame.
+
+**Base frame.** With ``T_base_lidar`` (a gravity-aligned robot base frame, origin on the ground
+under the robot, :class:`trav.data.Calib`), the footprint centre of a pose is the base origin
+at that pose, ``T_world_lidar @ inv(T_base_lidar) @ 0`` (no ``h`` needed; a tilted LiDAR
+does not shift it), and the BEV is drawn in the current base frame. Without it, the centre is
+the LiDAR position dropped by ``h`` along world z (the paper's rule) and the BEV is the
+current LiDAR frame's xy.
 """
 
 from __future__ import annotations
@@ -21,7 +30,7 @@ import cv2
 import numpy as np
 
 from trav.data import Calib
-from trav.geometry.projection import project_camera_points
+from trav.geometry.projection import fov_radius, project_camera_points
 from trav.geometry.transforms import invert_se3, transform_points
 
 # cv2.fillPoly fixed-point precision: coordinates are given in 1/2**_SHIFT pixel units so the
@@ -30,9 +39,14 @@ _SHIFT = 4
 _COORD_LIMIT = 1e6  # px; keeps fixed-point coordinates inside int32 for extreme vertices
 
 
-def footprint_centres(poses_world_lidar: np.ndarray, h: float) -> np.ndarray:
-    """(n, 4, 4) ``T_world_lidar`` -> (n, 3) float64 world ground points ``(x, y, z - h)``."""
+def footprint_centres(poses_world_lidar: np.ndarray, h: float,
+                      T_base_lidar: np.ndarray | None = None) -> np.ndarray:
+    """(n, 4, 4) ``T_world_lidar`` -> (n, 3) float64 world ground points: ``(x, y, z - h)`` of
+    the LiDAR position, or, with ``T_base_lidar`` (4, 4), the base frame's origin at each pose
+    (module docstring; ``h`` is then unused)."""
     P = np.asarray(poses_world_lidar, dtype=np.float64).reshape(-1, 4, 4)
+    if T_base_lidar is not None:
+        return (P @ invert_se3(np.asarray(T_base_lidar, np.float64)))[:, :3, 3].copy()
     c = P[:, :3, 3].copy()
     c[:, 2] -= h
     return c
@@ -69,30 +83,62 @@ def footprint_polygons(centres: np.ndarray, r: float, n_sides: int = 16) -> list
     return polys
 
 
-def clip_polygon_near(poly_cam: np.ndarray, near: float) -> np.ndarray:
-    """Sutherland–Hodgman clip of one camera-frame polygon against the half-space z >= near.
+def clip_polygon_plane(poly: np.ndarray, normal: np.ndarray, offset: float) -> np.ndarray:
+    """Sutherland–Hodgman clip of one (V, 3) polygon against the half-space
+    ``normal . p >= offset``.
 
     Vectorised over the polygon's edges: for each edge ``v_k -> v_{k+1}`` we emit ``v_k`` if it
     is inside and the crossing point if the edge crosses the plane, in order.
-
-    Args:
-        poly_cam: (V, 3) vertices in order. Returns (V', 3), V' <= V + 1 (V' = 0: fully behind).
+    Returns (V', 3), V' <= V + 1 (V' = 0: fully outside).
     """
-    v = np.asarray(poly_cam, dtype=np.float64)
-    w = np.roll(v, -1, axis=0)
-    inside = v[:, 2] >= near
+    v = np.asarray(poly, dtype=np.float64)
+    if len(v) == 0:
+        return v.reshape(0, 3)
+    d = v @ np.asarray(normal, np.float64) - offset
+    inside = d >= 0
     if inside.all():
         return v
     if not inside.any():
         return np.zeros((0, 3))
-    cross = inside != (w[:, 2] >= near)
-    dz = w[:, 2] - v[:, 2]
-    t = (near - v[:, 2]) / np.where(cross, dz, 1.0)  # only crossing edges are used
+    w = np.roll(v, -1, axis=0)
+    dw = np.roll(d, -1)
+    cross = inside != (dw >= 0)
+    t = d / np.where(cross, d - dw, 1.0)  # only crossing edges are used
     x = v + t[:, None] * (w - v)
-    x[:, 2] = near
     cand = np.stack([v, x], axis=1).reshape(-1, 3)  # v0, x0, v1, x1, ...
     take = np.stack([inside, cross], axis=1).ravel()
     return cand[take]
+
+
+def clip_polygon_near(poly_cam: np.ndarray, near: float) -> np.ndarray:
+    """Clip one camera-frame polygon (V, 3) against the half-space z >= near."""
+    out = clip_polygon_plane(poly_cam, np.array([0.0, 0.0, 1.0]), near)
+    if len(out) and not np.array_equal(out, poly_cam):
+        out[:, 2] = np.maximum(out[:, 2], near)  # crossing points exactly on the plane
+    return out
+
+
+def fov_cone_planes(rmax: float, sides: int = 32) -> np.ndarray:
+    """(sides, 3) inward normals of the planes (through the camera centre) of a polygonal cone
+    inscribed in the circular field of view ``sqrt(x^2 + y^2) / z <= rmax``."""
+    phi = np.linspace(0.0, 2 * np.pi, sides, endpoint=False)
+    a = np.stack([rmax * np.cos(phi), rmax * np.sin(phi), np.ones_like(phi)], axis=1)
+    n = np.cross(a, np.roll(a, -1, axis=0))
+    n *= np.sign(n[:, 2:3])  # inward: the optical axis (0, 0, 1) is inside
+    return n / np.linalg.norm(n, axis=1, keepdims=True)
+
+
+def clip_polygon_fov(poly_cam: np.ndarray, rmax: float, sides: int = 32) -> np.ndarray:
+    """Clip a camera-frame polygon (z > 0) to the lens model's field of view (a polygonal cone
+    inscribed in ``r <= rmax``, :func:`fov_cone_planes`); ``inf`` returns it unchanged."""
+    if not np.isfinite(rmax):
+        return poly_cam
+    out = np.asarray(poly_cam, np.float64)
+    for n in fov_cone_planes(rmax, sides):
+        out = clip_polygon_plane(out, n, 0.0)
+        if len(out) < 3:
+            return np.zeros((0, 3))
+    return out
 
 
 def _densify(poly: np.ndarray, k: int) -> np.ndarray:
@@ -131,8 +177,10 @@ def footprint_image_mask(
         T_world_lidar: (4, 4) pose of the current frame.
         future_poses: (n, 4, 4) ``T_world_lidar`` of the footprint frames (e.g.
             ``Sequence.future_poses(i, n)``, which starts with the current pose).
-        calib: the camera (``K``, ``dist``, ``T_cam_lidar``, ``image_size``).
-        h: sensor height above the ground (metres); r: footprint radius (metres).
+        calib: the camera (``K``, lens model, ``T_cam_lidar``, ``image_size``; with
+            ``T_base_lidar`` the footprint centres are the base origins, module docstring).
+        h: sensor height above the ground (metres; unused with ``calib.T_base_lidar``);
+            r: footprint radius (metres).
         n_sides: vertices per disc polygon. near: camera near plane (metres) for clipping.
         densify: with ``calib.dist`` set, each clipped edge is split into this many pieces
             before projection so that straight world edges bend like the distorted image.
@@ -142,14 +190,16 @@ def footprint_image_mask(
     """
     W, H = calib.image_size
     mask = np.zeros((H, W), np.uint8)
-    centres = footprint_centres(future_poses, h)
+    centres = footprint_centres(future_poses, h, calib.T_base_lidar)
     T_cam_world = calib.T_cam_lidar @ invert_se3(np.asarray(T_world_lidar, dtype=np.float64))
+    rmax = fov_radius(calib)
+    distorted = calib.dist is not None or calib.is_fisheye
     px = []
     for poly in footprint_polygons(centres, r, n_sides):
-        pc = clip_polygon_near(transform_points(T_cam_world, poly), near)
+        pc = clip_polygon_fov(clip_polygon_near(transform_points(T_cam_world, poly), near), rmax)
         if len(pc) < 3:
-            continue  # entirely behind the camera
-        if calib.dist is not None and densify > 1:
+            continue  # entirely behind the camera or outside the field of view
+        if distorted and densify > 1:
             pc = _densify(pc, densify)
         px.append(project_camera_points(pc, calib))
     _fill(mask, px)
@@ -158,7 +208,8 @@ def footprint_image_mask(
 
 @dataclass
 class BevGrid:
-    """A bird's-eye-view grid in the CURRENT LiDAR frame (x forward, y left, metres).
+    """A bird's-eye-view grid in the CURRENT geometry frame: the base frame where the
+    calibration gives ``T_base_lidar``, else the LiDAR frame (x forward, y left, metres).
 
     Convention: ``row`` indexes x (row 0 = ``x_range[0]``, the rearmost strip, increasing
     forward) and ``col`` indexes y (col 0 = ``y_range[0]``, the rightmost strip, increasing to
@@ -207,20 +258,25 @@ def footprint_bev_mask(
     h: float,
     r: float,
     n_sides: int = 16,
+    T_base_lidar: np.ndarray | None = None,
 ) -> np.ndarray:
     """Union of the future footprints (discs + capsules) in the current BEV grid.
 
-    The world polygons are mapped into the current LiDAR frame (``T_lidar_world @ p``) and
-    their xy are rasterised (a tilted LiDAR sees the discs as ellipses, as the image does).
+    The world polygons are mapped into the current geometry frame (``T_base_lidar @
+    T_lidar_world @ p``, the LiDAR frame without ``T_base_lidar``) and their xy are rasterised
+    (a tilted LiDAR frame sees the discs as ellipses, as the image does; the base frame, being
+    gravity-aligned, sees them round).
 
     Returns:
         (rows, cols) bool mask in :class:`BevGrid` convention.
     """
     mask = np.zeros(grid.shape, np.uint8)
-    centres = footprint_centres(future_poses, h)
-    T_lidar_world = invert_se3(np.asarray(T_world_lidar, dtype=np.float64))
+    centres = footprint_centres(future_poses, h, T_base_lidar)
+    T_geo_world = invert_se3(np.asarray(T_world_lidar, dtype=np.float64))
+    if T_base_lidar is not None:
+        T_geo_world = np.asarray(T_base_lidar, np.float64) @ T_geo_world
     px = [
-        grid.to_cell_coords(transform_points(T_lidar_world, p)[:, :2])
+        grid.to_cell_coords(transform_points(T_geo_world, p)[:, :2])
         for p in footprint_polygons(centres, r, n_sides)
     ]
     _fill(mask, px)
@@ -228,7 +284,7 @@ def footprint_bev_mask(
 
 
 def points_in_mask_bev(points: np.ndarray, grid: BevGrid, mask: np.ndarray) -> np.ndarray:
-    """(N, 3+) LiDAR-frame points -> (N,) bool: the point's xy cell is inside ``grid`` and set in
+    """(N, 3+) points in the grid's frame -> (N,) bool: the point's xy cell is inside ``grid`` and set in
     ``mask`` ((rows, cols) bool, e.g. from :func:`footprint_bev_mask`)."""
     pts = np.asarray(points)
     rows, cols, inside = grid.index(pts[:, :2])

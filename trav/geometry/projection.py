@@ -4,10 +4,19 @@ Frames: input points are in the LiDAR frame (x fwd, y left, z up); ``calib.T_cam
 takes them to the OpenCV camera frame (x right, y down, z fwd); pixels are ``(u, v)`` =
 (column, row) with the origin at the centre of the top-left pixel, so pixel ``(c, r)`` covers
 ``[c-0.5, c+0.5) x [r-0.5, r+0.5)`` and :func:`pixel_lookup` rounds to the nearest pixel.
+
+Camera models (``calib.distortion_model``): OpenCV's pinhole model with ``calib.dist``
+(``cv2.projectPoints``: plumb-bob, rational, thin-prism) and the equidistant fisheye
+(``cv2.fisheye.projectPoints``). **Field-of-view guard**: a distortion polynomial is only a
+model of the lens inside the field it was calibrated on; beyond the angle where its radial
+mapping stops increasing, it folds points from outside the view back into the image (f=300,
+k1=-0.4 maps a point 56 degrees off-axis into a 640 px wide image). :func:`fov_radius` finds
+that angle; points beyond it are invalid (:func:`in_field_of_view`), here and for footprints.
 """
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import cv2
@@ -25,8 +34,9 @@ class Projection:
         uv: (N, 2) float64 pixel coordinates ``(u col, v row)``; meaningless (but finite or NaN)
             where not ``valid``.
         depth: (N,) float64 camera-frame z (metres); may be <= 0 for points behind the camera.
-        valid: (N,) bool: in front of the camera (``depth > min_depth``), the rounded pixel lies
-            inside the image ``[0, W) x [0, H)``, and, with ``occlusion=True``, not occluded.
+        valid: (N,) bool: in front of the camera (``depth > min_depth``), inside the lens
+            model's field of view (:func:`in_field_of_view`), the rounded pixel lies inside the
+            image ``[0, W) x [0, H)``, and, with ``occlusion=True``, not occluded.
     """
 
     uv: np.ndarray
@@ -40,12 +50,75 @@ class Projection:
         return np.rint(uv).astype(np.int64)
 
 
+#: off-axis angles (radians) sampled to find where a lens model stops being monotonic
+_THETA = np.linspace(0.0, np.deg2rad(89.9), 4000)
+
+
+@functools.lru_cache(maxsize=64)
+def _fov_radius(model: str, dist: tuple[float, ...]) -> float:
+    theta = _THETA
+    if model == "equidistant":
+        k = np.zeros(4)
+        k[: min(4, len(dist))] = dist[:4]
+        t2 = theta * theta
+        rd = theta * (1 + k[0] * t2 + k[1] * t2**2 + k[2] * t2**3 + k[3] * t2**4)
+        den = np.ones_like(theta)
+    else:  # OpenCV pinhole: radial part k1 k2 (p1 p2) k3 | k4 k5 k6 (rational)
+        k = np.zeros(8)
+        k[: min(8, len(dist))] = dist[:8]
+        r = np.tan(theta)
+        r2 = r * r
+        num = 1 + k[0] * r2 + k[1] * r2**2 + k[4] * r2**3
+        den = 1 + k[5] * r2 + k[6] * r2**2 + k[7] * r2**3
+        with np.errstate(divide="ignore", invalid="ignore"):
+            rd = r * num / den
+    bad = ~(np.isfinite(rd) & (den > 0))
+    bad[1:] |= np.diff(rd) <= 0
+    if not bad.any():
+        return float("inf")
+    first = int(np.argmax(bad))
+    return float(np.tan(theta[max(first - 1, 0)]))
+
+
+def fov_radius(calib: Calib) -> float:
+    """Largest normalised radius ``sqrt(x^2 + y^2) / z`` (= tan of the off-axis angle) up to
+    which ``calib``'s lens model is monotonic, i.e. maps distinct angles to distinct image
+    radii; ``inf`` for an undistorted pinhole or a model monotonic up to 89.9 degrees.
+
+    Only the radial terms decide it (tangential and thin-prism terms are small corrections).
+    Pinhole: ``r_d = r (1 + k1 r^2 + k2 r^4 + k3 r^6) / (1 + k4 r^2 + k5 r^4 + k6 r^6)``;
+    equidistant: ``theta_d = theta (1 + k1 theta^2 + ... + k4 theta^8)``."""
+    if calib.dist is None and not calib.is_fisheye:
+        return float("inf")
+    d = () if calib.dist is None else tuple(float(v) for v in calib.dist)
+    return _fov_radius(calib.distortion_model, d)
+
+
+def in_field_of_view(pts_cam: np.ndarray, calib: Calib, min_depth: float = 0.0) -> np.ndarray:
+    """(N, 3) camera-frame points -> (N,) bool: finite, ``z > min_depth`` and inside the lens
+    model's field of view (:func:`fov_radius`). Pixel bounds are not checked here."""
+    p = np.asarray(pts_cam, dtype=np.float64).reshape(-1, 3)
+    ok = np.isfinite(p).all(axis=1) & (p[:, 2] > min_depth)
+    rmax = fov_radius(calib)
+    if np.isfinite(rmax):
+        with np.errstate(divide="ignore", invalid="ignore"):
+            r2 = (p[:, 0] ** 2 + p[:, 1] ** 2) / (p[:, 2] ** 2)
+        ok &= r2 < rmax * rmax
+    return ok
+
+
 def project_camera_points(pts_cam: np.ndarray, calib: Calib) -> np.ndarray:
-    """(N, 3) camera-frame points -> (N, 2) float64 pixels with ``calib.K`` (and ``calib.dist``
-    through ``cv2.projectPoints`` when set). Only meaningful for points with z > 0."""
+    """(N, 3) camera-frame points -> (N, 2) float64 pixels with ``calib.K`` and the lens model
+    (``cv2.projectPoints`` with ``calib.dist``, or ``cv2.fisheye.projectPoints`` for the
+    equidistant model). Only meaningful for points with z > 0 inside the field of view
+    (:func:`in_field_of_view`)."""
     pts_cam = np.asarray(pts_cam, dtype=np.float64).reshape(-1, 3)
     if len(pts_cam) == 0:
         return np.zeros((0, 2))
+    if calib.is_fisheye:
+        uv, _ = cv2.fisheye.projectPoints(pts_cam.reshape(-1, 1, 3), np.zeros(3), np.zeros(3),
+                                          calib.K, calib.dist)
+        return uv.reshape(-1, 2).astype(np.float64)
     if calib.dist is not None:
         uv, _ = cv2.projectPoints(pts_cam, np.zeros(3), np.zeros(3), calib.K, calib.dist)
         return uv.reshape(-1, 2).astype(np.float64)
@@ -114,7 +187,7 @@ def project_points(
     W, H = calib.image_size
     pc = transform_points(calib.T_cam_lidar, pts)
     depth = pc[:, 2].copy()
-    front = np.isfinite(pc).all(axis=1) & (depth > min_depth)
+    front = in_field_of_view(pc, calib, min_depth)
     uv = np.full((N, 2), np.nan)
     uv[front] = project_camera_points(pc[front], calib)
     pix = np.rint(np.nan_to_num(uv, nan=-1.0, posinf=-1.0, neginf=-1.0))

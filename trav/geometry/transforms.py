@@ -40,3 +40,12 @@ def invert_se3(T: np.ndarray) -> np.ndarray:
     out[..., :3, 3] = -np.einsum("...ij,...j->...i", Rt, t)
     out[..., 3, 3] = 1.0
     return out
+
+
+def geometry_points(points: np.ndarray, calib) -> np.ndarray:
+    """(N, 3+) LiDAR-frame points -> (N, 3) float64 in the frame geometry runs in: the
+    gravity-aligned base frame when ``calib.T_base_lidar`` is given (x forward, y left, z up,
+    origin on the ground), else the LiDAR frame itself (a copy of x, y, z)."""
+    if calib.T_base_lidar is None:
+        return np.asarray(points, dtype=np.float64)[:, :3].copy()
+    return transform_points(calib.T_base_lidar, points)

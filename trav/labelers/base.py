@@ -47,6 +47,23 @@ class LabelResult:
             )
 
 
+    def without_ego(self, ego: np.ndarray | None) -> LabelResult:
+        """This result with the robot's own body ignored: ``dense`` 255 on ``ego`` ((H, W)
+        bool, :attr:`trav.data.Frame.ego_mask`) and the sparse labels that fall on it dropped.
+        Returns ``self`` unchanged when ``ego`` is None."""
+        if ego is None:
+            return self
+        ego = np.asarray(ego, bool)
+        if ego.shape != self.dense.shape:
+            raise ValueError(f"ego mask {ego.shape} and dense label {self.dense.shape} differ in size")
+        dense = np.where(ego, np.uint8(255), self.dense).astype(np.uint8)
+        H, W = ego.shape
+        c = np.clip(np.rint(self.sparse_uv[:, 0]).astype(np.int64), 0, W - 1)
+        r = np.clip(np.rint(self.sparse_uv[:, 1]).astype(np.int64), 0, H - 1)
+        keep = ~ego[r, c]
+        return LabelResult(dense, self.sparse_uv[keep], self.sparse_labels[keep], self.debug)
+
+
 class Labeler(ABC):
     """Base of every registered labeler. Constructor kwargs come from ``conf/labeler/<name>.yaml``;
     the run passes the robot's footprint (``footprint``: trav.stages.context.Footprint) too."""

@@ -20,6 +20,7 @@ from trav.geometry import (
     farthest_point_sampling,
     footprint_bev_mask,
     footprint_image_mask,
+    geometry_points,
     points_in_mask_bev,
     project_points,
 )
@@ -79,9 +80,12 @@ def future_trajectory(
 
 def footprint_in_image(frame: Frame, traj: FutureTrajectory, *, h: float, r: float,
                        min_pixels: int = 20) -> np.ndarray:
-    """(H, W) bool: the union of the future footprints in the frame's image; raises
-    SkipFrame("footprint not in view") when fewer than ``min_pixels`` pixels are set."""
+    """(H, W) bool: the union of the future footprints in the frame's image, minus the robot's
+    own body (``frame.ego_mask``: no prompt may land on it); raises SkipFrame("footprint not
+    in view") when fewer than ``min_pixels`` pixels are set."""
     mask = footprint_image_mask(frame.pose, traj.poses, frame.calib, h=h, r=r)
+    if frame.ego_mask is not None:
+        mask &= ~frame.ego_mask
     if int(mask.sum()) < min_pixels:
         raise SkipFrame("footprint not in view")
     return mask
@@ -89,26 +93,33 @@ def footprint_in_image(frame: Frame, traj: FutureTrajectory, *, h: float, r: flo
 
 def points_in_footprint_bev(frame: Frame, traj: FutureTrajectory, *, h: float, r: float,
                             grid: BevGrid | None = None) -> np.ndarray:
-    """(N,) bool: which scan points lie (in xy, current LiDAR frame) inside the BEV footprint.
+    """(N,) bool: which scan points lie (in xy of the current geometry frame: the base frame
+    with ``calib.T_base_lidar``, else the LiDAR frame) inside the BEV footprint.
 
     The grid is sized to the footprint's own extent (plus a margin) so a long horizon never
     falls off a fixed map; ``grid`` overrides it."""
+    T_bl = frame.calib.T_base_lidar
     if grid is None:
         from trav.geometry.transforms import invert_se3, transform_points
 
-        c = transform_points(invert_se3(frame.pose), traj.poses[:, :3, 3])[:, :2]
+        c = transform_points(frame.calib.T_geo_lidar @ invert_se3(frame.pose), traj.poses[:, :3, 3])[:, :2]
         m = r + 1.0
         grid = BevGrid((float(c[:, 0].min() - m), float(c[:, 0].max() + m)),
                        (float(c[:, 1].min() - m), float(c[:, 1].max() + m)), resolution=0.1)
-    bev = footprint_bev_mask(frame.pose, traj.poses, grid, h=h, r=r)
-    return points_in_mask_bev(frame.points, grid, bev)
+    bev = footprint_bev_mask(frame.pose, traj.poses, grid, h=h, r=r, T_base_lidar=T_bl)
+    return points_in_mask_bev(geometry_points(frame.points, frame.calib), grid, bev)
 
 
 def project_scan(frame: Frame, *, occlusion: bool = True, occlusion_radius: int = 2) -> Projection:
-    """Project ``frame.points`` into its image (z-buffered); raises SkipFrame("no points in
-    view") when no point lands in the image."""
+    """Project ``frame.points`` into its image (z-buffered); points landing on the robot's own
+    body (``frame.ego_mask``: the body hides what they hit) are not valid. Raises
+    SkipFrame("no points in view") when no point lands in the image."""
     proj = project_points(frame.points, frame.calib, occlusion=occlusion,
                           occlusion_radius=occlusion_radius)
+    if frame.ego_mask is not None and proj.valid.any():
+        idx = np.flatnonzero(proj.valid)
+        px = proj.pixels[idx]
+        proj.valid[idx[frame.ego_mask[px[:, 1], px[:, 0]]]] = False
     if not proj.valid.any():
         raise SkipFrame("no points in view")
     return proj

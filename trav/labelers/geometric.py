@@ -67,6 +67,7 @@ def ralcf_point_scores(
     cell: float = 0.2,
     neighbourhood: int = 1,
     max_range: float = 80.0,
+    T_base_lidar: np.ndarray | None = None,
 ) -> np.ndarray:
     """RALCF's LiDAR label per point, in [0, 1] (NaN: undecided).
 
@@ -86,15 +87,23 @@ def ralcf_point_scores(
         "between the wheels" tolerance).
 
     Args:
-        points: (N, 3+) LiDAR frame. in_footprint: (N,) bool. future_poses: (k, 4, 4) world.
-        T_world_lidar: (4, 4) current pose. h: sensor height (m).
+        points: (N, 3+) in the geometry frame: the base frame with ``T_base_lidar``, else the
+            LiDAR frame. in_footprint: (N,) bool. future_poses: (k, 4, 4) ``T_world_lidar``.
+        T_world_lidar: (4, 4) current pose. h: sensor height (m; unused with ``T_base_lidar``).
+        T_base_lidar: optional (4, 4) LiDAR -> base frame; the trajectory's ground is then the
+            base origins of the future poses, in the current base frame.
     Returns:
         (N,) float64.
     """
     p = np.asarray(points)[:, :3].astype(np.float64)
-    ground = transform_points(invert_se3(np.asarray(T_world_lidar, np.float64)),
-                              np.asarray(future_poses, np.float64)[:, :3, 3])
-    ground[:, 2] -= h  # drop along (approximately) the LiDAR z; exact for a level sensor
+    T_lidar_world = invert_se3(np.asarray(T_world_lidar, np.float64))
+    fut = np.asarray(future_poses, np.float64)
+    if T_base_lidar is not None:
+        T_bl = np.asarray(T_base_lidar, np.float64)
+        ground = (T_bl @ T_lidar_world @ fut @ invert_se3(T_bl))[:, :3, 3]
+    else:
+        ground = transform_points(T_lidar_world, fut[:, :3, 3])
+        ground[:, 2] -= h  # drop along (approximately) the LiDAR z; exact for a level sensor
     g_rng = np.hypot(ground[:, 0], ground[:, 1])
     order = np.argsort(g_rng)
     rng = np.hypot(p[:, 0], p[:, 1])

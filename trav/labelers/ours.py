@@ -9,7 +9,8 @@ Per frame (numbers: conf/labeler/ours.yaml, with the paper's symbols):
    ``M_sem = M_DINO`` if ``|M_SAM| <= lambda_a |M_DINO|`` (SAM over-segmented) else
    ``M_SAM & M_DINO``;
 3. geometric branch: per-point step / slope -> ``T_geo`` against the ``tau``-percentile
-   baseline of the points in the BEV footprint;
+   baseline of the points in the BEV footprint (in the calibration's gravity-aligned base
+   frame when it gives ``T_base_lidar``, else in the LiDAR frame);
 4. refined prompt candidates: ``P+`` = projected points with ``T_geo > tau_pos`` inside
    ``M_sem``, minus those within ``delta`` pixels of a point with ``T_geo < tau_neg``
    (occlusion edges); ``P-`` = points with ``T_geo < tau_neg`` inside ``M_SAM`` dilated by a
@@ -31,7 +32,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from trav.data import Frame, Sequence
-from trav.geometry import pixel_lookup
+from trav.geometry import geometry_points, pixel_lookup
 from trav.labelers.base import Labeler, LabelResult
 from trav.labelers.common import (
     choose_candidate,
@@ -133,7 +134,7 @@ class OursLabeler(Labeler):
         fp = footprint_in_image(frame, traj, h=h, r=r, min_pixels=self.min_footprint_px)
         proj = project_scan(frame, occlusion=self.occlusion)
         in_fp = points_in_footprint_bev(frame, traj, h=h, r=r)
-        geo = ours_point_scores(frame.points, in_fp, tau=self.tau, **self.geo)
+        geo = ours_point_scores(geometry_points(frame.points, frame.calib), in_fp, tau=self.tau, **self.geo)
         uv = proj.uv[proj.valid]
         t = np.asarray(geo["t_geo"])[proj.valid]
 

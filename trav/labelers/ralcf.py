@@ -25,6 +25,7 @@ import numpy as np
 from scipy.interpolate import LinearNDInterpolator
 
 from trav.data import Frame, Sequence
+from trav.geometry import geometry_points
 from trav.labelers.base import Labeler, LabelResult
 from trav.labelers.common import (
     footprint_in_image,
@@ -129,9 +130,10 @@ class RalcfLabeler(Labeler):
         camera = ralcf_camera_score(similarity_map(self.features(frame.image), fp), self.camera_std)
 
         in_fp = points_in_footprint_bev(frame, traj, h=h, r=r)
-        pts = ralcf_point_scores(frame.points, in_fp, traj.poses, frame.pose, h=h,
-                                 height_std=self.height_std, gradient_std=self.gradient_std,
-                                 tau=self.tau, **self.step)
+        pts = ralcf_point_scores(geometry_points(frame.points, frame.calib), in_fp, traj.poses,
+                                 frame.pose, h=h, height_std=self.height_std,
+                                 gradient_std=self.gradient_std, tau=self.tau,
+                                 T_base_lidar=frame.calib.T_base_lidar, **self.step)
         anchors = fps_prompts(mask_pixels(fp), self.num_prompts)
         uv = np.concatenate([proj.uv[proj.valid], anchors])
         val = np.concatenate([pts[proj.valid], np.ones(len(anchors))])

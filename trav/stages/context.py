@@ -34,7 +34,11 @@ class Footprint:
     horizon_s: float | None = None  # optional cap on the look-ahead in seconds
 
     def height_for(self, calib) -> float:
-        """h for a sequence: the calibration's measured LiDAR height wins over the config."""
+        """h for a sequence: the LiDAR's height in the calibration's base frame
+        (``T_base_lidar``, origin on the ground) wins, then the calibration's measured
+        ``lidar_height``, then the config."""
+        if calib.T_base_lidar is not None:
+            return float(calib.T_base_lidar[2, 3])
         return float(calib.lidar_height) if calib.lidar_height is not None else self.sensor_height
 
 

@@ -5,8 +5,13 @@ writes ``figures/inspect_<seq>_<frame>.png``: the image with the projected LiDAR
 coloured by range, the image with the footprint of the n future poses, and the BEV with the
 points (by height) and the same footprint. It also writes a GT contact sheet when the
 dataset has GT, and metrics: ``data/frames``, ``data/sequences``, ``data/frames_with_pose``,
-``data/points_in_view`` (mean over inspected frames) and, where per-point and per-pixel
-labels both exist, ``data/lidar_pixel_label_agreement``.
+``data/points_in_view`` (mean over inspected frames), ``data/no_return_share`` (the share of
+the inspected scans' records that were no-returns, NaN or zero, and were dropped) and, where
+per-point and per-pixel labels both exist, ``data/lidar_pixel_label_agreement``.
+
+The BEV panel is drawn in the calibration's base frame when it gives ``T_base_lidar``
+(gravity-aligned, x forward), else in the LiDAR frame; its axis labels say which. A
+sequence's ego mask (the robot's own body) is hatched in magenta on both image panels.
 """
 
 from __future__ import annotations
@@ -20,12 +25,14 @@ from trav.data import Frame, Sequence
 from trav.datasets.agreement import lidar_pixel_label_agreement
 from trav.geometry.footprint import BevGrid, footprint_bev_mask, footprint_image_mask
 from trav.geometry.projection import project_points
+from trav.geometry.transforms import geometry_points
 from trav.stages.context import RunContext
 from trav.viz import (
     FOOTPRINT_BLUE,
     colorize,
     contact_sheet,
     draw_points,
+    ego_overlay,
     mask_outline,
     overlay_gt,
     overlay_mask,
@@ -66,14 +73,17 @@ def inspect_frame(ctx: RunContext, seq: Sequence, frame: Frame, grid: BevGrid) -
     import matplotlib.pyplot as plt
 
     icfg = ctx.cfg.inspect
-    proj = project_points(frame.points, frame.calib, occlusion=bool(icfg.occlusion))
+    calib = frame.calib
+    proj = project_points(frame.points, calib, occlusion=bool(icfg.occlusion))
     uv, rng = proj.uv[proj.valid], np.linalg.norm(frame.points[proj.valid, :3], axis=1)
-    fp = ctx.footprint(frame.calib.lidar_height)  # the measured height wins
+    fp = ctx.footprint()
+    h = fp.height_for(calib)  # base frame, then the measured height, then the config
     future = seq.future_poses(frame.index, fp.n_future, fp.horizon_s)
     has_fp = len(future) > 1 and frame.pose is not None
     if has_fp:
-        fp_img = footprint_image_mask(frame.pose, future, frame.calib, h=fp.sensor_height, r=fp.radius)
-        fp_bev = footprint_bev_mask(frame.pose, future, grid, h=fp.sensor_height, r=fp.radius)
+        fp_img = footprint_image_mask(frame.pose, future, calib, h=h, r=fp.radius)
+        fp_bev = footprint_bev_mask(frame.pose, future, grid, h=h, r=fp.radius,
+                                    T_base_lidar=calib.T_base_lidar)
     else:
         fp_img = np.zeros(frame.image.shape[:2], bool)
         fp_bev = np.zeros(grid.shape, bool)
@@ -82,18 +92,22 @@ def inspect_frame(ctx: RunContext, seq: Sequence, frame: Frame, grid: BevGrid) -
     fp_panel = overlay_mask(frame.image, fp_img, FOOTPRINT_BLUE, 0.5)
     if frame.gt is not None:  # GT boundaries, to see whether the footprint stays on traversable ground
         fp_panel[mask_outline(frame.gt == 1, 1)] = (40, 220, 60)
+    if frame.ego_mask is not None:  # the robot's body: ignored by labels, losses and metrics
+        pts_img, fp_panel = (ego_overlay(p, frame.ego_mask) for p in (pts_img, fp_panel))
 
     fig, axes = plt.subplots(1, 3, figsize=(18, 5.2), gridspec_kw={"width_ratios": [1.6, 1.6, 1]})
     axes[0].imshow(pts_img)
     axes[0].set_title(f"LiDAR on image ({int(proj.valid.sum())} points in view, colour = range)")
     axes[1].imshow(fp_panel)
-    title = f"footprint of {len(future) - 1} future poses (h={fp.sensor_height:.2f} m, r={fp.radius:.2f} m)"
+    title = f"footprint of {len(future) - 1} future poses (h={h:.2f} m, r={fp.radius:.2f} m)"
+    if frame.ego_mask is not None:
+        title += ", ego mask magenta"
     axes[1].set_title(title if has_fp else "no footprint (no pose or no future motion)")
     # BEV: forward up, left to the left (extent in metres)
     ax = axes[2]
     extent = (grid.y_range[1], grid.y_range[0], grid.x_range[0], grid.x_range[1])
     ax.imshow(np.ma.masked_where(~fp_bev, fp_bev), origin="lower", extent=extent, cmap=matplotlib.colors.ListedColormap(["#1e78ff"]), alpha=0.6, zorder=3)
-    pts = frame.points
+    pts = geometry_points(frame.points, calib)  # base frame when the calibration has one
     inside = (pts[:, 0] > grid.x_range[0]) & (pts[:, 0] < grid.x_range[1]) & (pts[:, 1] > grid.y_range[0]) & (pts[:, 1] < grid.y_range[1])
     z = pts[inside, 2]
     ax.scatter(pts[inside, 1], pts[inside, 0], c=z, s=0.3, cmap="viridis",
@@ -104,15 +118,17 @@ def inspect_frame(ctx: RunContext, seq: Sequence, frame: Frame, grid: BevGrid) -
     ax.set_xlim(grid.y_range[1], grid.y_range[0])
     ax.set_ylim(grid.x_range[0], grid.x_range[1])
     ax.set_aspect("equal")
-    ax.set_xlabel("y (m, left)")
-    ax.set_ylabel("x (m, forward)")
-    ax.set_title("BEV: points by height, in view red, footprint blue")
+    where = "base frame" if calib.T_base_lidar is not None else "LiDAR frame"
+    ax.set_xlabel(f"y (m, left, {where})")
+    ax.set_ylabel(f"x (m, forward, {where})")
+    ax.set_title(f"BEV ({where}): points by height, in view red, footprint blue")
     for a in axes[:2]:
         a.axis("off")
     fig.suptitle(f"{seq.name} / {frame.frame_id}  (t={frame.timestamp:.2f} s)")
     save_figure(fig, ctx.figures_dir / f"inspect_{frame.key}.png")
 
-    out = {"points_in_view": float(proj.valid.sum())}
+    out = {"points_in_view": float(proj.valid.sum()), "no_returns": float(frame.no_returns),
+           "records": float(frame.no_returns + len(frame.points))}
     if frame.point_classes is not None and frame.pixel_classes is not None:
         frac, n = lidar_pixel_label_agreement(frame, occlusion=bool(icfg.occlusion))
         if n > 0:
@@ -149,6 +165,8 @@ def run_inspect(ctx: RunContext) -> dict[str, float]:
     }
     if per_frame:
         metrics["data/points_in_view"] = float(np.mean([p["points_in_view"] for p in per_frame]))
+        records = sum(p["records"] for p in per_frame)
+        metrics["data/no_return_share"] = sum(p["no_returns"] for p in per_frame) / max(records, 1.0)
     agree = [p["agreement"] for p in per_frame if "agreement" in p]
     if agree:
         metrics["data/lidar_pixel_label_agreement"] = float(np.mean(agree))

@@ -86,7 +86,8 @@ def run_label(ctx: RunContext) -> dict[str, float]:
             frame = seq[i]
             t0 = time.perf_counter()
             try:
-                result = labeler.label(seq, frame)
+                # the robot's own body is never a label (255), whatever the labeler made of it
+                result = labeler.label(seq, frame).without_ego(frame.ego_mask)
             except SkipFrame as e:
                 store.skip(key, str(e))
                 n_skip += 1
