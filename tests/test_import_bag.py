@@ -445,3 +445,18 @@ def test_frame_with_empty_cloud_is_dropped_and_reported(tmp_path):
     assert s.frame_ids == ["000000", "000001", "000002", "000004", "000005"]
     assert not list((tmp_path / "root" / "drive" / "images").glob("000003.*"))
     np.testing.assert_array_equal(s[3].image, scene.images[8])
+
+
+def test_base_frame_writes_T_base_lidar(tmp_path):
+    """``--base-frame``: T_base_lidar from /tf_static goes into calib.yaml (geometry then runs in
+    the robot's base frame); without it the calibration has none."""
+    scene = Scene(seed=3)
+    bag = write_bag(tmp_path / "drive.bag", scene, 1)
+    import_bag([bag], tmp_path / "root", **IMPORT_ARGS, base_frame="base_link", sequence="b")
+    import_bag([bag], tmp_path / "root", **IMPORT_ARGS, sequence="n")
+    ds = FolderDataset(root=str(tmp_path / "root"))
+    based = ds.load_sequence("b")
+    np.testing.assert_allclose(based.calib.T_base_lidar, T_BASE_LIDAR, atol=1e-9)
+    assert ds.load_sequence("n").calib.T_base_lidar is None
+    # the poses are the same either way (the odometry's child frame is base_link)
+    np.testing.assert_allclose(based.poses, ds.load_sequence("n").poses, atol=1e-9)

@@ -8,7 +8,8 @@ Intrinsics YAML, either of
 Extrinsic YAML: ``T_cam_lidar`` (4x4 or 3x4 rows, maps LiDAR points into the OpenCV camera
 frame x right, y down, z forward), or ``T_lidar_cam`` (its inverse). A whole ``calib.yaml``
 works too. Base-LiDAR YAML (when the bag has no ``/tf_static`` between them): ``T_base_lidar``
-(maps LiDAR points into the odometry's base frame) or ``T_lidar_base``.
+(maps LiDAR points into the odometry's base frame) or ``T_lidar_base``. ``distortion_model:
+equidistant`` (either format) selects the fisheye model (``dist`` = k1..k4).
 """
 
 from __future__ import annotations
@@ -29,21 +30,26 @@ def _load(path: str | Path, what: str) -> dict:
         raise BagImportError(str(e)) from None
 
 
-def load_intrinsics_yaml(path: str | Path) -> tuple[np.ndarray, np.ndarray | None, tuple[int, int]]:
-    """Read intrinsics: ``(K (3, 3) float64, dist (k,) float64 or None, (W, H))``."""
+def load_intrinsics_yaml(path: str | Path) -> tuple[np.ndarray, np.ndarray | None, tuple[int, int], str]:
+    """Read intrinsics: ``(K (3, 3) float64, dist (k,) float64 or None, (W, H),
+    distortion_model)`` (``plumb_bob`` or ``equidistant``)."""
+    model = "plumb_bob"
     data = _load(path, "intrinsics")
     try:
         if "K" in data:
             K = np.array(data["K"], dtype=np.float64).reshape(3, 3)
             size = tuple(int(v) for v in data["image_size"])
             d = data.get("dist")
+            model = str(data.get("distortion_model") or "plumb_bob")
         elif "camera_matrix" in data:
             K = np.array(data["camera_matrix"]["data"], dtype=np.float64).reshape(3, 3)
             size = (int(data["image_width"]), int(data["image_height"]))
             d = (data.get("distortion_coefficients") or {}).get("data")
             model = str(data.get("distortion_model", "plumb_bob"))
-            if d is not None and np.any(np.asarray(d, float) != 0) and model not in ("plumb_bob", "rational_polynomial"):
-                raise BagImportError(f"{path}: distortion model {model!r} is not OpenCV's pinhole model")
+            if d is not None and np.any(np.asarray(d, float) != 0) and model not in (
+                    "plumb_bob", "rational_polynomial", "equidistant"):
+                raise BagImportError(f"{path}: distortion model {model!r} is neither OpenCV's pinhole "
+                                     "model nor equidistant (fisheye)")
         else:
             raise BagImportError(
                 f"{path}: no intrinsics found; expected keys K + image_size (trav calib.yaml) or "
@@ -54,11 +60,11 @@ def load_intrinsics_yaml(path: str | Path) -> tuple[np.ndarray, np.ndarray | Non
             raise
         raise BagImportError(f"{path}: malformed intrinsics ({e.__class__.__name__}: {e})") from None
     dist = None if d is None else np.asarray(d, dtype=np.float64).ravel()
-    if dist is not None and not np.any(dist != 0):
+    if dist is not None and not np.any(dist != 0) and model != "equidistant":
         dist = None
     if len(size) != 2 or min(size) <= 0 or K[0, 0] <= 0 or K[1, 1] <= 0:
         raise BagImportError(f"{path}: intrinsics need positive fx, fy and image size, got K={K.tolist()}, size={size}")
-    return K, dist, size  # type: ignore[return-value]
+    return K, dist, size, model  # type: ignore[return-value]
 
 
 def load_extrinsic_yaml(path: str | Path) -> np.ndarray:

@@ -186,12 +186,14 @@ def quat(q) -> list[float]:
 
 
 def camera_info_intrinsics(msg, topic: str, *, rectified: bool = False):
-    """``sensor_msgs/CameraInfo`` -> ``(K (3, 3), dist or None, (W, H))``.
+    """``sensor_msgs/CameraInfo`` -> ``(K (3, 3), dist or None, (W, H), distortion_model)``.
 
     ``rectified=True`` is for ``image_rect`` topics: K is the left 3x3 of the projection
     matrix P and there is no distortion. Otherwise K is ``CameraInfo.K`` and ``dist`` is
-    ``CameraInfo.D`` (OpenCV order for ``plumb_bob``/``rational_polynomial``) when non-zero.
+    ``CameraInfo.D`` (OpenCV order for ``plumb_bob``/``rational_polynomial``; k1..k4 for
+    ``equidistant``, the fisheye model) when non-zero.
     """
+    model = "plumb_bob"
     size = (int(msg.width), int(msg.height))
     if rectified:
         K = np.asarray(_field(msg, "p", "P"), dtype=np.float64).reshape(3, 4)[:, :3]
@@ -200,15 +202,18 @@ def camera_info_intrinsics(msg, topic: str, *, rectified: bool = False):
         K = np.asarray(_field(msg, "k", "K"), dtype=np.float64).reshape(3, 3)
         d = np.asarray(_field(msg, "d", "D"), dtype=np.float64).ravel()
         dist = d if d.size and np.any(d != 0) else None
-        model = str(msg.distortion_model)
-        if dist is not None and model not in ("plumb_bob", "rational_polynomial", ""):
+        model = str(msg.distortion_model) or "plumb_bob"
+        if model == "equidistant":
+            dist = d[:4] if d.size else np.zeros(4)
+        elif dist is not None and model not in ("plumb_bob", "rational_polynomial"):
             raise BagImportError(
-                f"{topic}: distortion model {model!r} is not OpenCV's pinhole model; record the "
-                "rectified image (image_rect) and pass --rectified, or give --intrinsics YAML"
+                f"{topic}: distortion model {model!r} is neither OpenCV's pinhole model nor "
+                "equidistant; record the rectified image (image_rect) and pass --rectified, or "
+                "give --intrinsics YAML"
             )
     if K[0, 0] <= 0 or K[1, 1] <= 0 or size[0] <= 0 or size[1] <= 0:
         raise BagImportError(
             f"{topic}: CameraInfo is not calibrated (fx={K[0, 0]}, fy={K[1, 1]}, size {size}); "
             "give --intrinsics YAML instead"
         )
-    return K, dist, size
+    return K, dist, size, model

@@ -21,6 +21,7 @@ image's).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import logging
 import shutil
 import sys
@@ -95,7 +96,11 @@ def import_bag(bags: Seq[str | Path], out: str | Path, *, image_topic: str, clou
         frame_stamp: ``"lidar"`` or ``"image"``: whose stamp a frame (and its pose) gets.
         intensity_scale: multiplies the cloud's intensity (e.g. 1/255 for [0, 1]).
         rectified: intrinsics from CameraInfo's P, no distortion (``image_rect`` topics).
-        base_frame: overrides the odometry's ``child_frame_id``.
+        base_frame: the robot's gravity-aligned base frame (x forward, z up, origin on the
+            ground under the robot, e.g. ROS ``base_footprint``). When given, ``T_base_lidar``
+            (from ``/tf_static``, or ``base_lidar``) is written to ``calib.yaml`` so that
+            step/slope, the footprint and the BEV run in it (a tilted or turned LiDAR); it
+            also overrides the odometry's ``child_frame_id``.
         base_lidar: YAML with ``T_base_lidar``, for bags without ``/tf_static`` from the base
             frame to the LiDAR frame (default: looked up in ``/tf_static``).
         lidar_height: metres above ground, written to ``calib.yaml`` (the footprint's h).
@@ -120,6 +125,8 @@ def import_bag(bags: Seq[str | Path], out: str | Path, *, image_topic: str, clou
         cam_frame, lidar_frame = extrinsic_frames or (scan.image.frame_id, scan.cloud.frame_id)
         T_lidar_cloud = scan.tf.static_transform(lidar_frame, scan.cloud.frame_id, "cloud -> LiDAR frame")
         calib = _calib(scan, intrinsics, extrinsic, cam_frame, lidar_frame, lidar_height)
+        if base_frame is not None:  # geometry in the robot's base frame (calib.yaml T_base_lidar)
+            calib = dataclasses.replace(calib, T_base_lidar=_base_lidar(scan, base_frame, lidar_frame, base_lidar))
         t_img, t_cld = np.asarray(scan.image.times), np.asarray(scan.cloud.times)
         ci, ii, dropped = pair_nearest(t_cld, t_img, tolerance)
         if len(ci) == 0:
@@ -161,7 +168,7 @@ def import_bag(bags: Seq[str | Path], out: str | Path, *, image_topic: str, clou
 
 
 def _calib(scan, intrinsics, extrinsic, cam_frame: str, lidar_frame: str, lidar_height) -> Calib:
-    K, dist, size = scan.camera_info if intrinsics is None else load_intrinsics_yaml(intrinsics)
+    K, dist, size, model = scan.camera_info if intrinsics is None else load_intrinsics_yaml(intrinsics)
     if tuple(size) != tuple(scan.image_size):
         raise BagImportError(
             f"the intrinsics are for {size[0]}x{size[1]} images but {scan.image.topic} has "
@@ -174,7 +181,7 @@ def _calib(scan, intrinsics, extrinsic, cam_frame: str, lidar_frame: str, lidar_
         if "optical" not in cam_frame:
             log.warning("camera frame %r is not a ROS *_optical_frame; T_cam_lidar must map into the "
                         "optical frame (x right, y down, z forward): pass --extrinsic-frames", cam_frame)
-    return Calib(K, T, size, dist, lidar_height)
+    return Calib(K, T, size, dist, lidar_height, distortion_model=model)
 
 
 def _trajectory(scan, odom_topic, tf_frames, base_frame, lidar_frame, base_lidar) -> tuple[Trajectory | None, str]:
@@ -189,12 +196,15 @@ def _trajectory(scan, odom_topic, tf_frames, base_frame, lidar_frame, base_lidar
     else:
         log.warning("no pose source given: the drive gets no poses (inspect works, labeling does not)")
         return None, "none"
+    return lidar_trajectory(T_wb, _base_lidar(scan, base, lidar_frame, base_lidar)), source
+
+
+def _base_lidar(scan, base: str, lidar_frame: str, base_lidar) -> np.ndarray:
+    """(4, 4) ``T_base_lidar`` from the ``--base-lidar`` YAML or ``/tf_static``."""
     if base_lidar is not None:
-        T_bl = load_transform_yaml(base_lidar, "T_base_lidar", "T_lidar_base")
-    else:
-        T_bl = scan.tf.static_transform(base, lidar_frame, f"base {base!r} -> LiDAR {lidar_frame!r} (/tf_static; "
-                                        "or give --base-lidar YAML)")
-    return lidar_trajectory(T_wb, T_bl), source
+        return load_transform_yaml(base_lidar, "T_base_lidar", "T_lidar_base")
+    return scan.tf.static_transform(base, lidar_frame, f"base {base!r} -> LiDAR {lidar_frame!r} (/tf_static; "
+                                    "or give --base-lidar YAML)")
 
 
 def _write_frames(reader, scan, seq_dir: Path, ci, ii, calib: Calib, T_lidar_cloud: np.ndarray,
@@ -261,7 +271,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--frame-stamp", choices=("lidar", "image"), default="lidar", help="whose stamp a frame gets")
     p.add_argument("--intensity-scale", type=float, default=1.0, help="multiplies intensity (1/255 -> [0, 1])")
     p.add_argument("--rectified", action="store_true", help="image topic is rectified: K from CameraInfo.P, no distortion")
-    p.add_argument("--base-frame", help="override the odometry's child_frame_id")
+    p.add_argument("--base-frame", help="robot base frame (gravity-aligned, x forward, on the ground, e.g. "
+                   "base_footprint): T_base_lidar from /tf_static goes into calib.yaml; also overrides "
+                   "the odometry's child_frame_id")
     p.add_argument("--base-lidar", metavar="YAML", help="YAML with T_base_lidar when /tf_static lacks it")
     p.add_argument("--lidar-height", type=float, help="LiDAR height above ground (m), written to calib.yaml")
     p.add_argument("--overwrite", action="store_true", help="replace an existing sequence folder")
