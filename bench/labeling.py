@@ -2,8 +2,14 @@
 times each frame's image passes through each network.
 
 Run: ``python bench/labeling.py [--frames 5] [--threads 1] [--kind offroad]
-[--image-size 320 192] [--lidar 32 1024] [--with-sam] [--with-dinov2]``.
+[--image-size 320 192] [--lidar 32 1024] [--camera-size 1920 1200] [--with-sam] [--with-dinov2]``.
 Prints one markdown table. Not a test: nothing is asserted.
+
+* Camera-resolution rows (``--camera-size``, default 1920 x 1200, RELLIS-3D's camera;
+  ``0 0`` turns them off): the same frames upsampled to that size (``Calib.scaled``), so each
+  labeler labels at the resolution a real camera records, with the shipped backends at their
+  working resolutions (``segmenter.work_size``, ``features.resize_long``); the masks it makes
+  are at camera resolution. Timed over ``--camera-frames`` frames.
 
 * World: trav's ``synthetic`` dataset through the registry (one sequence of ``frames + 3``
   frames, cached under ``paths.cache_dir`` like every synthetic world; ``--cache`` moves it).
@@ -42,6 +48,9 @@ def parse_args() -> argparse.Namespace:
     ap.add_argument("--image-size", type=int, nargs=2, default=[320, 192], metavar=("W", "H"))
     ap.add_argument("--lidar", type=int, nargs=2, default=[32, 1024], metavar=("BEAMS", "STEPS"),
                     help="LiDAR beams x azimuth steps (paper-like: 64 2048)")
+    ap.add_argument("--camera-size", type=int, nargs=2, default=[1920, 1200], metavar=("W", "H"),
+                    help="rows at this camera resolution (frames upsampled); 0 0: none")
+    ap.add_argument("--camera-frames", type=int, default=3, help="timed frames per camera-size row")
     ap.add_argument("--with-sam", action="store_true", help="add sam vit_b rows (random init; slow on CPU)")
     ap.add_argument("--with-dinov2", action="store_true", help="add dinov2 vit_s rows (random init)")
     ap.add_argument("--cache", default=None, help="synthetic world cache (default: paths.cache_dir)")
@@ -60,6 +69,7 @@ import statistics  # noqa: E402
 import time  # noqa: E402
 
 import cv2  # noqa: E402
+import numpy as np  # noqa: E402
 import torch  # noqa: E402
 from hydra import compose, initialize_config_dir  # noqa: E402
 from labeling_backends import build_backends, count_passes  # noqa: E402
@@ -128,6 +138,20 @@ def time_row(labeler, seq, frames, names, backends, hooks, warmup: bool, n_timed
     return statistics.median(ts), passes, hooked, skipped
 
 
+def at_camera_size(frame, W: int, H: int):
+    """``frame`` as a W x H camera would record it: the image upsampled (bilinear), the
+    calibration scaled, GT / ego mask nearest; the scan is unchanged."""
+    from dataclasses import replace
+
+    w0, h0 = frame.calib.image_size
+
+    def nearest(m):
+        return None if m is None else cv2.resize(m.astype(np.uint8), (W, H), interpolation=cv2.INTER_NEAREST).astype(m.dtype)
+
+    return replace(frame, image=cv2.resize(frame.image, (W, H), interpolation=cv2.INTER_LINEAR),
+                   calib=frame.calib.scaled(W / w0, H / h0), gt=nearest(frame.gt), ego_mask=nearest(frame.ego_mask))
+
+
 def main() -> None:
     W, H = ARGS.image_size
     load0 = os.getloadavg()
@@ -145,28 +169,34 @@ def main() -> None:
     frames = [seq[i] for i in range(len(seq))]
     t_world = time.perf_counter() - t0
 
+    CW, CH = ARGS.camera_size
+    big = [at_camera_size(fr, CW, CH) for fr in frames] if CW > 0 and CH > 0 else []
     rows, hook_ok, sam_warm = [], True, False
-    for name in sorted(LABELERS.names(), key=lambda n: (n != "ours", n)):  # the paper's first
+    plan = [(n, s, f, W, H, frames) for n in sorted(LABELERS.names(), key=lambda n: (n != "ours", n))
+            for s, f in combos(LABELERS.get(n), segs, feats)]
+    if big:  # the shipped backends at camera resolution
+        plan += [(n, s, f, CW, CH, big) for n in sorted(LABELERS.names(), key=lambda n: (n != "ours", n))
+                 for s, f in combos(LABELERS.get(n), ["opencv"], ["effnet_lite0"])]
+    for name, s, f, w, h, fr in plan:
         cfg = compose_cfg(name)
         cls = LABELERS.get(name)
-        for s, f in combos(cls, segs, feats):
-            params = pyinspect.signature(cls).parameters
-            extra = {"footprint": RunContext(cfg, ctx.out_dir).footprint()} if "footprint" in params else {}
-            if s is not None:
-                extra["segmenter"] = backends[s][1]
-            if f is not None:
-                extra["features"] = backends[f][1]
-            labeler = LABELERS.build(cfg.labeler, **extra)
-            sam = s is not None and s.startswith("sam")
-            warm = not (sam and sam_warm)  # SAM's kernels are chosen once for every sam row
-            n = ARGS.sam_frames if sam else ARGS.frames
-            med, passes, hooked, skipped = time_row(labeler, seq, frames, (s, f), backends, hooks, warm, n)
-            sam_warm |= sam
-            hook_ok &= all(hooked[k] == passes[k] for k in hooked)
-            cell = {k: f"{v:g}" for k, v in passes.items()}
-            rows.append(f"| {name} | {s or '-'} | {f or '-'} | {W} x {H} | {med:.3f} | "
-                        f"{cell.get(s, '-')} | {cell.get(f, '-')} |" + (f" ({skipped} skipped)" if skipped else ""))
-            print(rows[-1], file=sys.stderr, flush=True)  # progress while the slow rows run
+        params = pyinspect.signature(cls).parameters
+        extra = {"footprint": RunContext(cfg, ctx.out_dir).footprint()} if "footprint" in params else {}
+        if s is not None:
+            extra["segmenter"] = backends[s][1]
+        if f is not None:
+            extra["features"] = backends[f][1]
+        labeler = LABELERS.build(cfg.labeler, **extra)
+        sam = s is not None and s.startswith("sam")
+        warm = not (sam and sam_warm)  # SAM's kernels are chosen once for every sam row
+        n = ARGS.sam_frames if sam else ARGS.frames if fr is frames else ARGS.camera_frames
+        med, passes, hooked, skipped = time_row(labeler, seq, fr, (s, f), backends, hooks, warm, n)
+        sam_warm |= sam
+        hook_ok &= all(hooked[k] == passes[k] for k in hooked)
+        cell = {k: f"{v:g}" for k, v in passes.items()}
+        rows.append(f"| {name} | {s or '-'} | {f or '-'} | {w} x {h} | {med:.3f} | "
+                    f"{cell.get(s, '-')} | {cell.get(f, '-')} |" + (f" ({skipped} skipped)" if skipped else ""))
+        print(rows[-1], file=sys.stderr, flush=True)  # progress while the slow rows run
 
     beams, steps = ARGS.lidar
     print(f"CPU, {torch.get_num_threads()} torch thread(s) (OMP/MKL/OpenBLAS/OpenCV pinned to "
@@ -177,6 +207,11 @@ def main() -> None:
     print("\n".join(rows))
     print(f"\ns/frame: median of labeler.label() over {ARGS.frames} frames ({ARGS.sam_frames} for sam) "
           "after one warm-up frame (sam rows share one warm-up); frame loading excluded.")
+    if big:
+        eff, ocv = backends["effnet_lite0"][1], backends["opencv"][1]
+        print(f"{CW} x {CH} rows: the world's {W} x {H} frames upsampled to camera resolution "
+              f"(calibration scaled), {ARGS.camera_frames} timed frames; labels at {CW} x {CH}, "
+              f"effnet_lite0 working at long side {eff.resize_long} px, opencv at {ocv.work_size} px.")
     print("sam vit_b and dinov2 vit_s have RANDOM weights (timing does not depend on them; the "
           "labels they make mean nothing); opencv and effnet_lite0 are the shipped backends.")
     if ARGS.with_sam and not sam_ok:

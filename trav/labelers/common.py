@@ -150,15 +150,29 @@ def scaled_px(value_px: float, width: int, reference_width: int) -> float:
     return float(value_px) * float(width) / float(reference_width)
 
 
+#: above this radius (px) :func:`disk_dilate` thresholds a distance transform instead of
+#: dilating with a kernel, whose cost grows with its size (the paper's 100 px at 1920 px took
+#: seconds per frame); the two differ only by pixels on the disc's rim
+DILATE_KERNEL_MAX_RADIUS = 32
+
+
 def disk_dilate(mask: np.ndarray, radius: float) -> np.ndarray:
-    """(H, W) bool dilated by a disc of ``radius`` pixels (OpenCV elliptic kernel)."""
+    """(H, W) bool dilated by a disc of ``radius`` pixels: OpenCV's elliptic kernel up to
+    :data:`DILATE_KERNEL_MAX_RADIUS`, beyond it every pixel within ``radius`` (exact Euclidean
+    distance transform) of the mask."""
     import cv2
 
     rad = int(round(radius))
+    m = np.asarray(mask, np.uint8)
     if rad <= 0:
-        return np.asarray(mask, bool).copy()
+        return m.astype(bool)
+    if rad > DILATE_KERNEL_MAX_RADIUS:
+        if not m.any():
+            return np.zeros(m.shape, bool)
+        dist = cv2.distanceTransform((m == 0).astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+        return dist <= rad
     k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * rad + 1, 2 * rad + 1))
-    return cv2.dilate(np.asarray(mask, np.uint8), k).astype(bool)
+    return cv2.dilate(m, k).astype(bool)
 
 
 def choose_candidate(cand, neg_uv: np.ndarray, retrieval: str) -> int:

@@ -20,10 +20,14 @@ from trav.vision.weights import load_state_dict, load_strict, require_file
 IMAGENET_MEAN, IMAGENET_STD = (0.485, 0.456, 0.406), (0.229, 0.224, 0.225)
 
 
-def _target_size(H: int, W: int, resize_long: int | None, multiple: int) -> tuple[int, int]:
-    """Network input (h, w): long side scaled to ``resize_long`` (None: keep), each side
-    rounded to a multiple of ``multiple`` (at least one)."""
+def _target_size(H: int, W: int, resize_long: int | None, multiple: int,
+                 upscale: bool = True) -> tuple[int, int]:
+    """Network input (h, w): long side scaled to ``resize_long`` (None: keep; with
+    ``upscale=False`` only shrunk, never enlarged), each side rounded to a multiple of
+    ``multiple`` (at least one)."""
     s = 1.0 if resize_long is None else resize_long / max(H, W)
+    if not upscale:
+        s = min(s, 1.0)
     return (max(multiple, round(H * s / multiple) * multiple),
             max(multiple, round(W * s / multiple) * multiple))
 
@@ -77,13 +81,18 @@ class EffNetLite0Features(FeatureBackbone):
             ships (keys renamed to timm's; a test checks 0 missing / unexpected keys).
         layers: timm feature indices (0..4 = stride 2, 4, 8, 16, 32; 16, 24, 40, 112, 320
             channels); they are concatenated at the finest one's resolution.
-        resize_long: network input long side in pixels (None: the image's own size), each
-            side rounded to a multiple of 32.
+        resize_long: the backbone's working resolution: network input long side in pixels
+            (None: the image's own size), each side rounded to a multiple of 32. The features
+            cover the whole image whatever it is; masks made from them stay at the camera's
+            resolution (the similarity map is upsampled), so a 1920x1200 camera costs a
+            few-hundred-pixel forward pass, as the paper's backbones run.
+        upscale: also enlarge images smaller than ``resize_long`` (False: they keep their
+            size, so small images are unaffected by the working resolution).
         device: ``auto`` | ``cpu`` | ``cuda``...
     """
 
     def __init__(self, *, weights: str | None = None, layers=(3, 4),
-                 resize_long: int | None = None, device: str = "auto"):
+                 resize_long: int | None = 640, upscale: bool = False, device: str = "auto"):
         import timm
 
         path = require_file(
@@ -101,11 +110,11 @@ class EffNetLite0Features(FeatureBackbone):
         info = self.model.feature_info
         self.stride = int(info[self.layers[0]]["reduction"])
         self.channels = int(sum(info[i]["num_chs"] for i in self.layers))
-        self.resize_long = resize_long
+        self.resize_long, self.upscale = resize_long, bool(upscale)
         self.weights = str(path)
 
     def _features(self, image: np.ndarray) -> torch.Tensor:
-        size = _target_size(*image.shape[:2], self.resize_long, 32)
+        size = _target_size(*image.shape[:2], self.resize_long, 32, self.upscale)
         # mean = std = 0.5: the TF-ported Lite weights expect inputs in [-1, 1]
         x = imagenet_tensor(image, size, (0.5,) * 3, (0.5,) * 3, self.device)
         feats = self.model.forward_intermediates(x, indices=self.layers, intermediates_only=True)
