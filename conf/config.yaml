@@ -61,7 +61,7 @@ inspect:
   frames: null        # or an explicit list of "sequence:index" strings
   occlusion: true     # z-buffer visibility for the projected points
   bev:
-    x_range: [-10.0, 40.0]   # metres, current LiDAR frame, forward
+    x_range: [-10.0, 40.0]   # metres, forward, in the base frame (calib T_base_lidar) or else the LiDAR frame
     y_range: [-25.0, 25.0]   # metres, left
     resolution: 0.2          # metres per BEV cell
   contact_sheet: 8    # frames on the GT contact sheet (0 disables)
