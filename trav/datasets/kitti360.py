@@ -195,7 +195,8 @@ class Kitti360Dataset(Dataset):
                 raise DataError(
                     f"{paths['images'] / (fid + '.png')}: size {image.shape[1::-1]} != S_rect_00 {calib.image_size}"
                 )
-            points, _ = read_scan_with_labels(paths["scans"] / f"{fid}.bin")
+            scan_path = paths["scans"] / f"{fid}.bin"
+            points, _ = read_scan_with_labels(scan_path)
             sem = paths["semantic"] / f"{fid}.png"
             pix = read_mask(sem) if sem.is_file() else None
             return Frame(
@@ -203,6 +204,7 @@ class Kitti360Dataset(Dataset):
                 pose=seq.poses[i].copy() if seq.pose_valid[i] else None,
                 timestamp=float(times[i]), sequence=name, index=i, frame_id=fid,
                 gt=cmap(pix) if pix is not None else None, pixel_classes=pix, point_classes=None,
+                no_returns=scan_path.stat().st_size // 16 - len(points),
             )  # fmt: skip
 
         seq = Sequence(

@@ -217,9 +217,8 @@ class RellisDataset(Dataset):
             image = read_image(img_dir / names[i])
             if image.shape[1::-1] != calib.image_size:
                 raise DataError(f"{img_dir / names[i]}: size {image.shape[1::-1]} != first image's {calib.image_size}")
-            points, pcls = read_scan_with_labels(
-                seq_dir / SCAN_DIR / f"{frame_ids[i]}.bin", seq_dir / POINT_LABEL_DIR / f"{frame_ids[i]}.label"
-            )
+            scan_path = seq_dir / SCAN_DIR / f"{frame_ids[i]}.bin"
+            points, pcls = read_scan_with_labels(scan_path, seq_dir / POINT_LABEL_DIR / f"{frame_ids[i]}.label")
             # p_lidar = T_lidar_file p_file; the rotation is its own inverse (R^-1 = R^T = R)
             points[:, :3] = points[:, :3] @ self._T_file_lidar[:3, :3].astype(np.float32)
             lab_path = seq_dir / PIXEL_LABEL_DIR / f"{stem}.png"
@@ -229,6 +228,7 @@ class RellisDataset(Dataset):
                 pose=seq.poses[i].copy() if seq.pose_valid[i] else None,
                 timestamp=float(times[i]), sequence=name, index=i, frame_id=frame_ids[i],
                 gt=cmap(pix) if pix is not None else None, pixel_classes=pix, point_classes=pcls,
+                no_returns=scan_path.stat().st_size // 16 - len(points),
             )  # fmt: skip
 
         seq = Sequence(
