@@ -301,3 +301,14 @@ def test_height_comes_from_the_base_frame():
     assert fp.height_for(Calib(K300, np.eye(4), (640, 480), lidar_height=3.0)) == 3.0
     calib = Calib(K300, np.eye(4), (640, 480), T_base_lidar=pitched(20.0), lidar_height=3.0)
     assert fp.height_for(calib) == pytest.approx(H_LIDAR)
+
+
+def test_ros_intrinsics_keep_the_fisheye_model(tmp_path: Path):
+    from trav.tools.bag_calib import load_intrinsics_yaml
+
+    (tmp_path / "ost.yaml").write_text(yaml.safe_dump({
+        "image_width": 640, "image_height": 480, "camera_matrix": {"data": K300.ravel().tolist()},
+        "distortion_model": "equidistant", "distortion_coefficients": {"data": [-0.02, 0.003, 0.0, 0.0]}}))
+    K, dist, size, model = load_intrinsics_yaml(tmp_path / "ost.yaml")
+    assert model == "equidistant" and size == (640, 480) and dist.tolist() == [-0.02, 0.003, 0.0, 0.0]
+    assert Calib(K, np.eye(4), size, dist, distortion_model=model).is_fisheye
