@@ -97,7 +97,8 @@ def run_label(ctx: RunContext) -> dict[str, float]:
                 try:  # reading the frame is inside the guard: one bad file skips one frame
                     frame = seq[i]
                     t0 = time.perf_counter()  # label/seconds_per_frame times the labeler only
-                    result = labeler.label(seq, frame)
+                    # the robot's own body is never a label (255), whatever the labeler made of it
+                    result = labeler.label(seq, frame).without_ego(frame.ego_mask)
                 except SkipFrame as e:
                     store.skip(key, str(e), fp)
                     n_skip += 1
