@@ -24,6 +24,12 @@ stages: [label, train, eval]
 
 seed: 0
 
+# Intra-op CPU threads per process (torch/OpenMP/MKL). auto: an exported OMP_NUM_THREADS, else
+# the cores this process may use (os.sched_getaffinity) divided among the processes trav starts
+# (parallel sweep jobs, DDP ranks), less one per DataLoader worker. Not in the paper: it keeps
+# trav from slowing down several-fold beside other busy processes (trav/threads.py).
+threads: auto
+
 label:
   split: train        # which split's frames to label (the training data)
   shard: 0            # this process's shard ...

@@ -15,7 +15,9 @@ from trav.stages.context import build_dataset
 @pytest.mark.parametrize("group", sorted(REGISTRIES))
 def test_group_files_equal_registry_names(group: str):
     files = sorted(p.stem for p in (CONF_DIR / group).glob("*.yaml"))
-    assert files == REGISTRIES[group].names(), f"conf/{group}/ and the {group} registry differ"
+    assert files == REGISTRIES[group].names(), (
+        f"conf/{group}/ and the {group} registry differ: each plugin needs one lazy(...) line in "
+        "trav/registry.py's table and one conf file")
     for stem in files:
         node = yaml.safe_load((CONF_DIR / group / f"{stem}.yaml").read_text())
         assert node.get("name") == stem, f"conf/{group}/{stem}.yaml must start with name: {stem}"

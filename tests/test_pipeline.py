@@ -7,6 +7,7 @@ import pytest
 from hydra import compose, initialize_config_dir
 
 from tests.synthetic_tiny import TINY_OVERRIDES
+from trav.errors import DataError
 from trav.run import CONF_DIR, run
 
 FAST = [*TINY_OVERRIDES, "train.image_size=[96,64]", "train.batch_size=2", "label.figures=1",
@@ -45,7 +46,8 @@ def test_label_train_eval(world: Path, tmp_path: Path):
         assert (px * share).sum() / px.sum() == pytest.approx(m[key], abs=2e-3), key
     figs = {p.name.split("_")[0] for p in (out / "figures").glob("*.png")}
     assert figs == {"label", "eval"}
-    assert list((out / "logs").rglob("metrics.csv"))
+    # one named log folder per training phase, not Lightning's version_0 / version_1
+    assert sorted(p.parent.name for p in (out / "logs").rglob("metrics.csv")) == ["pretrain_lidar", "train"]
     # eval alone from the saved checkpoint gives the same numbers
     again = run(_cfg(world, tmp_path, "stages=[eval]", f"eval.checkpoint={out / 'checkpoints' / 'last.ckpt'}"), tmp_path / "e")
     assert again["eval/ap"] == pytest.approx(m["eval/ap"], abs=1e-6)
@@ -62,5 +64,5 @@ def test_network_ablations_run_as_overrides(world: Path, tmp_path: Path, ablatio
 
 
 def test_train_without_labels_says_what_to_do(world: Path, tmp_path: Path):
-    with pytest.raises(RuntimeError, match="run stages=\\[label,train"):
+    with pytest.raises(DataError, match="run stages=\\[label,train"):
         run(_cfg(world, tmp_path, "stages=[train]"), tmp_path / "run")

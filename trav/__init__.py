@@ -1,15 +1,7 @@
 """trav: self-supervised traversability labeling and estimation for camera + LiDAR robots.
 
-Importing ``trav`` registers every plugin (datasets, labelers, models, ...) by name.
+Importing ``trav`` is cheap (no torch): every plugin (datasets, labelers, models, ...) is
+registered by name in :mod:`trav.registry`, and its module is imported when it is first built.
 """
 
 __version__ = "0.1.0"
-
-# importing each plugin package registers its plugins
-from trav import (  # noqa: E402,F401
-    datasets,  # dataset adapters
-    labelers,  # automatic labelers
-    losses,  # losses
-    models,  # networks
-    vision,  # segmenters and feature backbones
-)

@@ -13,9 +13,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-
-class DataError(ValueError):
-    """A data file is missing, unreadable or malformed. The message names the file."""
+from trav.errors import DataError  # noqa: F401  (re-exported: readers raise it)
 
 
 def read_scan(path: str | Path, *, allow_empty: bool = False) -> np.ndarray:

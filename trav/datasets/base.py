@@ -7,6 +7,7 @@ from collections.abc import Mapping
 from collections.abc import Sequence as Seq
 
 from trav.data import Sequence
+from trav.errors import DataNotFoundError
 
 SPLITS = ("train", "val", "test", "all")
 
@@ -67,7 +68,7 @@ class Dataset(ABC):
         present = set(self.available_sequences())
         missing = [n for n in names if n not in present]
         if missing:
-            raise FileNotFoundError(
+            raise DataNotFoundError(
                 f"sequences {missing} not found under {self.root}; present: {sorted(present) or 'none'}"
             )
         return [self.load_sequence(n) for n in names]

@@ -11,6 +11,7 @@ import yaml
 from trav.data import Calib, Frame, Sequence, Trajectory
 from trav.datasets.base import Dataset
 from trav.datasets.classes import ClassMap
+from trav.errors import DataNotFoundError
 from trav.io import DataError, read_image, read_mask, read_point_labels, read_scan_raw
 from trav.registry import DATASETS
 
@@ -133,7 +134,7 @@ class FolderDataset(Dataset):
     ):
         rootp = Path(root)
         if not rootp.is_dir():
-            raise FileNotFoundError(f"{rootp}: dataset root not found (config key dataset.root)")
+            raise DataNotFoundError(f"{rootp}: dataset root not found (config key dataset.root)")
         if split is None and (rootp / "splits.yaml").is_file():
             split = read_yaml(rootp / "splits.yaml", "splits file")
         super().__init__(root=str(rootp), split=split, sequences=sequences)

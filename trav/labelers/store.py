@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from trav.errors import DataNotFoundError
 from trav.io import atomic_write_bytes, atomic_write_text
 from trav.labelers.base import LabelResult
 
@@ -84,7 +85,7 @@ class LabelStore:
     def load(self, key: str) -> LabelResult:
         path = self.frame_path(key)
         if not path.is_file():
-            raise FileNotFoundError(f"{path}: no label for frame {key} (run stages=[label] first)")
+            raise DataNotFoundError(f"{path}: no label for frame {key} (run stages=[label] first)")
         with np.load(path) as z:
             debug = {k[len("debug_"):]: z[k] for k in z.files if k.startswith("debug_")}
             return LabelResult(z["dense"], z["sparse_uv"], z["sparse_labels"], debug)

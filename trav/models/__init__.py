@@ -1,13 +1,9 @@
 """Networks (registered in :data:`trav.registry.MODELS`) and the LightningModule.
 
-Importing this package registers ``dual_stream`` and ``image_only``, and Table II's baselines
-``ftfoot`` and ``vstrong`` (:mod:`trav.models.baselines`).
+The registry names ``dual_stream`` and ``image_only`` (:mod:`trav.models.nets`), and Table II's
+baselines ``ftfoot`` and ``vstrong`` (:mod:`trav.models.baselines`).
 """
 
-from trav.models import (
-    baselines,  # noqa: F401  (registers ftfoot, vstrong: Table II baselines)
-    nets,  # noqa: F401  (registers the networks)
-)
 from trav.models.image_encoder import ImageEncoder, image_normalization
 from trav.models.lidar_encoder import LidarEncoder
 from trav.models.nets import DualStreamNet, ImageOnlyNet

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
@@ -48,6 +50,32 @@ class RunContext:
     @cached_property
     def dataset(self) -> Dataset:
         return build_dataset(self.cfg.dataset)
+
+    @property
+    def fast_dev_run(self) -> int:
+        """Batches per stage in a smoke run (``trainer.fast_dev_run=true`` -> 1, ``=N`` -> N),
+        0 in a real run. :func:`trav.run.run` marks such a run's metrics ``run/fast_dev_run``."""
+        trainer = self.cfg.get("trainer") or {}
+        value = trainer.get("fast_dev_run", False)
+        if isinstance(value, bool) or value is None:
+            return int(bool(value))
+        return max(0, int(value))
+
+    def limit(self, items: Iterable, per_batch: int = 1) -> Iterable:
+        """``items`` as they are in a real run; in a ``trainer.fast_dev_run`` smoke run, only
+        the first ``fast_dev_run`` batches of them (``per_batch`` items per batch).
+
+        Every stage calls it on its main loop, so a smoke run touches each stage once in
+        seconds: ``for batch in ctx.limit(loader)`` (a DataLoader: one item is one batch) or
+        ``frames = ctx.limit(frames, per_batch=batch_size)`` (a list of frames). A list stays
+        a list; any other iterable becomes a lazy slice of it.
+        """
+        n = self.fast_dev_run
+        if not n:
+            return items
+        if isinstance(items, list):
+            return items[: n * per_batch]
+        return itertools.islice(items, n * per_batch)
 
     @property
     def figures_dir(self) -> Path:

@@ -19,6 +19,7 @@ import torch
 from tqdm import tqdm
 
 from trav.datasets.datamodule import TravDataModule
+from trav.errors import DataError, DataNotFoundError
 from trav.io import atomic_write_text
 from trav.metrics import BestF1Accumulator, ClassRateAccumulator
 from trav.stages.context import RunContext
@@ -36,7 +37,7 @@ def load_module(ctx: RunContext):
         return ctx.state["module"]
     path = Path(ckpt) if ckpt is not None else ctx.out_dir / "checkpoints" / "last.ckpt"
     if not path.is_file():
-        raise FileNotFoundError(f"{path}: no checkpoint to evaluate; run stages=[...,train,eval] or set eval.checkpoint=PATH")
+        raise DataNotFoundError(f"{path}: no checkpoint to evaluate; run stages=[...,train,eval] or set eval.checkpoint=PATH")
     return TravLightningModule.load_from_checkpoint(str(path), map_location="cpu")
 
 
@@ -126,7 +127,7 @@ def run_eval(ctx: RunContext) -> dict[str, float]:
     fig_at = set(np.linspace(0, len(ds) - 1, min(n_fig, len(ds))).round().astype(int).tolist()) if n_fig > 0 and len(ds) else set()
     j = 0
     with torch.inference_mode():
-        for batch in tqdm(loader, desc="eval", unit="batch"):
+        for batch in tqdm(ctx.limit(loader), desc="eval", unit="batch", total=ctx.fast_dev_run or len(loader)):
             prob = torch.sigmoid(module._logits(batch))[:, 0].numpy()
             gt = batch["gt"].numpy()
             for b in range(len(prob)):
@@ -140,7 +141,7 @@ def run_eval(ctx: RunContext) -> dict[str, float]:
                     keep.append((j, prob[b], gt[b]))
                 j += 1
     if acc.pos.sum() + acc.neg.sum() == 0:
-        raise RuntimeError(f"the {ecfg.split} split has no ground truth to evaluate against")
+        raise DataError(f"the {ecfg.split} split has no ground truth to evaluate against")
     m = acc.compute()
     import cv2
 

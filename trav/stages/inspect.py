@@ -18,6 +18,7 @@ from tqdm import tqdm
 
 from trav.data import Frame, Sequence
 from trav.datasets.agreement import lidar_pixel_label_agreement
+from trav.errors import ConfigError
 from trav.geometry.footprint import BevGrid, footprint_bev_mask, footprint_image_mask
 from trav.geometry.projection import project_points
 from trav.stages.context import RunContext
@@ -44,11 +45,11 @@ def select_frames(sequences: list[Sequence], num: int, explicit: list[str] | Non
         for item in explicit:
             name, _, idx = str(item).rpartition(":")
             if name not in by_name:
-                raise ValueError(f"inspect.frames: unknown sequence {name!r} in {item!r}; have {sorted(by_name)}")
+                raise ConfigError(f"inspect.frames: unknown sequence {name!r} in {item!r}; have {sorted(by_name)}")
             k = by_name[name]
             i = int(idx)
             if not 0 <= i < len(sequences[k]):
-                raise ValueError(f"inspect.frames: {item!r} out of range (sequence has {len(sequences[k])} frames)")
+                raise ConfigError(f"inspect.frames: {item!r} out of range (sequence has {len(sequences[k])} frames)")
             out.append((k, i))
         return out
     flat = [(k, i) for k, s in enumerate(sequences) for i in range(len(s))]
@@ -124,6 +125,7 @@ def run_inspect(ctx: RunContext) -> dict[str, float]:
     icfg = ctx.cfg.inspect
     sequences = ctx.dataset.sequences(str(icfg.split))
     picks = select_frames(sequences, int(icfg.num_frames), list(icfg.frames) if icfg.frames else None)
+    picks = ctx.limit(picks)  # smoke run: one frame
     grid = BevGrid(tuple(icfg.bev.x_range), tuple(icfg.bev.y_range), float(icfg.bev.resolution))
     per_frame: list[dict[str, float]] = []
     gt_tiles, gt_titles = [], []
@@ -132,7 +134,7 @@ def run_inspect(ctx: RunContext) -> dict[str, float]:
         per_frame.append(inspect_frame(ctx, sequences[k], frame, grid))
     n_sheet = int(icfg.contact_sheet)
     if n_sheet > 0:
-        for k, i in select_frames(sequences, n_sheet, None):
+        for k, i in ctx.limit(select_frames(sequences, n_sheet, None)):
             frame = sequences[k][i]
             if frame.gt is not None:
                 gt_tiles.append(overlay_gt(frame.image, frame.gt))

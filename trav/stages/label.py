@@ -16,6 +16,7 @@ from pathlib import Path
 from omegaconf import OmegaConf
 from tqdm import tqdm
 
+from trav.errors import ConfigError
 from trav.labelers.base import Labeler, SkipFrame
 from trav.labelers.store import LabelStore
 from trav.metrics import LabelMetricsAccumulator
@@ -34,16 +35,16 @@ def build_labeler(ctx: RunContext) -> Labeler:
     ``features``) and the robot's ``footprint``."""
     cfg = ctx.cfg
     if cfg.get("labeler") is None:
-        raise ValueError(f"stages=[label] needs a labeler: labeler={{{','.join(LABELERS.names())}}}")
+        raise ConfigError(f"stages=[label] needs a labeler: labeler={{{','.join(LABELERS.names())}}}")
     params = pyinspect.signature(LABELERS.get(cfg.labeler.name)).parameters
     extra = {}
     if "segmenter" in params:
         if cfg.get("segmenter") is None:
-            raise ValueError(f"labeler {cfg.labeler.name} needs a segmenter: segmenter={{{','.join(SEGMENTERS.names())}}}")
+            raise ConfigError(f"labeler {cfg.labeler.name} needs a segmenter: segmenter={{{','.join(SEGMENTERS.names())}}}")
         extra["segmenter"] = SEGMENTERS.build(cfg.segmenter)
     if "features" in params:
         if cfg.get("features") is None:
-            raise ValueError(f"labeler {cfg.labeler.name} needs features: features={{{','.join(FEATURES.names())}}}")
+            raise ConfigError(f"labeler {cfg.labeler.name} needs features: features={{{','.join(FEATURES.names())}}}")
         extra["features"] = FEATURES.build(cfg.features)
     if "footprint" in params:
         extra["footprint"] = ctx.footprint()
@@ -60,7 +61,7 @@ def label_store(ctx: RunContext) -> LabelStore:
 
 def shard_frames(keys: list[tuple[int, int]], shard: int, num_shards: int) -> list[tuple[int, int]]:
     if not 0 <= shard < num_shards:
-        raise ValueError(f"label.shard={shard} must lie in [0, label.num_shards={num_shards})")
+        raise ConfigError(f"label.shard={shard} must lie in [0, label.num_shards={num_shards})")
     return [k for j, k in enumerate(keys) if j % num_shards == shard]
 
 
@@ -71,6 +72,7 @@ def run_label(ctx: RunContext) -> dict[str, float]:
     sequences = ctx.dataset.sequences(str(lcfg.split))
     todo = shard_frames([(k, i) for k, s in enumerate(sequences) for i in range(len(s))],
                         int(lcfg.shard), int(lcfg.num_shards))
+    todo = ctx.limit(todo, per_batch=int((ctx.cfg.get("train") or {}).get("batch_size", 1)))  # smoke run: one batch
     (ctx.out_dir / "labels").mkdir(exist_ok=True)
     (ctx.out_dir / "labels" / "store.txt").write_text(str(store.root) + "\n")
     acc = LabelMetricsAccumulator()

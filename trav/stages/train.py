@@ -14,6 +14,7 @@ import time
 from hydra.utils import instantiate
 from omegaconf import OmegaConf
 
+from trav.errors import ConfigError, DataError
 from trav.stages.context import RunContext
 from trav.stages.label import label_store
 
@@ -37,25 +38,39 @@ def training_data(ctx: RunContext):
                                        "sparse_dilation": int(tcfg.sparse_dilation), "seed": int(ctx.cfg.seed)},
                         batch_size=int(tcfg.batch_size), num_workers=int(tcfg.num_workers), seed=int(ctx.cfg.seed))
     if len(dm.train_set) == 0:
-        raise RuntimeError(
+        raise DataError(
             f"no labels in {store.root} for the train split; run stages=[label,train,...] with "
             "the same dataset and labeler settings first"
         )
     return dm
 
 
-def make_trainer(ctx: RunContext, *, max_epochs: int | None = None, checkpoints: bool = True):
+def make_logger(ctx: RunContext, phase: str):
+    """The configured experiment logger for one training phase, writing to ``logs/<phase>/``
+    (``pretrain_lidar`` or ``train``) instead of Lightning's unexplained ``version_N``."""
+    if ctx.cfg.get("logger") is None:
+        return False
+    target = str(ctx.cfg.logger.get("_target_", ""))
+    if target.endswith(("CSVLogger", "TensorBoardLogger")):  # <save_dir>/<name>/<version>/
+        return instantiate(ctx.cfg.logger, save_dir=str(ctx.out_dir / "logs"), name=phase, version="")
+    # other loggers (W&B) keep their own layout under logs/; the phase is the run's name
+    name = ctx.cfg.logger.get("name") or phase
+    return instantiate(ctx.cfg.logger, save_dir=str(ctx.out_dir / "logs"), name=name)
+
+
+def make_trainer(ctx: RunContext, *, max_epochs: int | None = None, checkpoints: bool = True,
+                 phase: str = "train"):
     import lightning.pytorch as pl
     from lightning.pytorch.callbacks import ModelCheckpoint
 
     cfg = ctx.cfg
     if cfg.get("trainer") is None:
-        raise ValueError("stages=[train] needs a trainer config: trainer=default")
-    logger = False
-    if cfg.get("logger") is not None:
-        logger = instantiate(cfg.logger, save_dir=str(ctx.out_dir / "logs"))
+        raise ConfigError("stages=[train] needs a trainer config: trainer=default")
+    logger = make_logger(ctx, phase)
     callbacks = []
     overrides: dict = {"default_root_dir": str(ctx.out_dir), "logger": logger}
+    if phase != "train":  # one model summary per run (the fused network's), not one per phase
+        overrides["enable_model_summary"] = False
     if checkpoints and not cfg.trainer.get("fast_dev_run"):
         callbacks.append(ModelCheckpoint(dirpath=str(ctx.out_dir / "checkpoints"), save_last=True,
                                          save_top_k=0, every_n_epochs=1))
@@ -72,7 +87,7 @@ def run_train(ctx: RunContext) -> dict[str, float]:
 
     cfg, tcfg = ctx.cfg, ctx.cfg.train
     if cfg.get("model") is None or cfg.get("loss") is None:
-        raise ValueError("stages=[train] needs model= and loss= (e.g. model=dual_stream loss=refined)")
+        raise ConfigError("stages=[train] needs model= and loss= (e.g. model=dual_stream loss=refined)")
     dm = training_data(ctx)
     module = TravLightningModule(_plain(cfg.model), _plain(cfg.loss), lr=float(tcfg.lr),
                                  weight_decay=float(tcfg.weight_decay), optimizer=str(tcfg.optimizer),
@@ -80,8 +95,12 @@ def run_train(ctx: RunContext) -> dict[str, float]:
     t0 = time.perf_counter()
     if tcfg.pretrain_lidar.enabled and getattr(module.model, "uses_lidar", False):
         module.set_phase("pretrain_lidar")
-        make_trainer(ctx, max_epochs=int(tcfg.pretrain_lidar.epochs), checkpoints=False).fit(module, datamodule=dm)
+        log.info("pretraining the LiDAR encoder on the sparse LiDAR labels (%d epochs, logs/pretrain_lidar)",
+                 int(tcfg.pretrain_lidar.epochs))
+        make_trainer(ctx, max_epochs=int(tcfg.pretrain_lidar.epochs), checkpoints=False,
+                     phase="pretrain_lidar").fit(module, datamodule=dm)
         module.set_phase("fuse")
+    log.info("training %s with %s (logs/train)", cfg.model.name, cfg.loss.name)
     trainer = make_trainer(ctx)
     trainer.fit(module, datamodule=dm, ckpt_path=tcfg.resume)
     ctx.state["module"] = module

@@ -1,5 +1,5 @@
 """Vision backends: promptable segmenters (``SEGMENTERS``) and dense feature backbones
-(``FEATURES``). Importing this package registers all of them.
+(``FEATURES``), registered by name in :mod:`trav.registry` and imported when first built.
 
 Contracts: :mod:`trav.vision.base`. Segmenters: ``sam`` (:mod:`trav.vision.sam`), ``opencv``
 (weight-free stand-in for SAM, :mod:`trav.vision.weightfree`). Features: ``effnet_lite0``
@@ -7,7 +7,7 @@ Contracts: :mod:`trav.vision.base`. Segmenters: ``sam`` (:mod:`trav.vision.sam`)
 never downloaded: :mod:`trav.vision.weights`.
 """
 
-from trav.vision import features, sam, weightfree  # noqa: F401  (registers the backends)
+from trav.errors import MissingWeightsError  # noqa: F401
 from trav.vision.base import (  # noqa: F401
     Candidates,
     FeatureBackbone,
@@ -15,4 +15,3 @@ from trav.vision.base import (  # noqa: F401
     resolve_device,
     upsample_to,
 )
-from trav.vision.weights import MissingWeightsError  # noqa: F401

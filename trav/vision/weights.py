@@ -13,9 +13,7 @@ from pathlib import Path
 
 import torch
 
-
-class MissingWeightsError(FileNotFoundError):
-    """A weights file named in the config does not exist (message is one line)."""
+from trav.errors import MissingWeightsError  # noqa: F401  (re-exported: callers catch it here)
 
 
 def require_file(path, *, what: str, source: str, config_key: str, example: str) -> Path:
