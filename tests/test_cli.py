@@ -144,3 +144,23 @@ def test_real_run_is_not_marked(folder_drive: Path, tmp_path: Path):
                     "inspect.contact_sheet=0"])
     m = run(cfg, tmp_path / "run")
     assert "run/fast_dev_run" not in m and m["data/inspected_frames"] == 2
+
+
+def test_quiet_drops_only_the_noise(caplog):
+    import logging
+    import warnings
+
+    from trav.quiet import quiet_third_party
+
+    quiet_third_party()
+    lg = logging.getLogger("lightning.pytorch.utilities.rank_zero")
+    with caplog.at_level(logging.INFO, logger="lightning.pytorch.utilities.rank_zero"):
+        lg.info("💡 Tip: ... try installing [litlogger](https://pypi.org/project/litlogger/) ...")
+        lg.info("GPU available: False, used: False")
+    assert [r.getMessage() for r in caplog.records] == ["GPU available: False, used: False"]
+    with warnings.catch_warnings(record=True) as got:
+        warnings.simplefilter("default")
+        quiet_third_party()  # catch_warnings reset the filters
+        warnings.warn("`isinstance(treespec, LeafSpec)` is deprecated, use ...", FutureWarning, stacklevel=1)
+        warnings.warn("a real warning", UserWarning, stacklevel=1)
+    assert [str(w.message) for w in got] == ["a real warning"]

@@ -63,6 +63,9 @@ def make_trainer(ctx: RunContext, *, max_epochs: int | None = None, checkpoints:
     import lightning.pytorch as pl
     from lightning.pytorch.callbacks import ModelCheckpoint
 
+    from trav.quiet import single_lightning_console
+
+    single_lightning_console()
     cfg = ctx.cfg
     if cfg.get("trainer") is None:
         raise ConfigError("stages=[train] needs a trainer config: trainer=default")
