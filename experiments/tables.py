@@ -20,7 +20,7 @@ decimal, best per column in bold (per dataset; lower is better for FPR and FNR),
 Dataset column when the rows span several datasets. Runs whose rows would get the same name
 and the same numbers (e.g. the labels of every run of a network sweep) are shown once;
 same name but different numbers get the config keys that differ appended.
-This module reads files only (no torch, no trav import), so it is cheap to call from a
+This module reads files only (no torch; trav.io for atomic writes), so it is cheap to call from a
 Hydra callback.
 """
 
@@ -29,7 +29,6 @@ from __future__ import annotations
 import argparse
 import json
 import logging
-import os
 import re
 import sys
 from pathlib import Path
@@ -285,9 +284,9 @@ def estimation_table(rows: list[dict]) -> str:
 
 
 def _write(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    tmp.write_text(text)
-    os.replace(tmp, path)
+    from trav.io import atomic_write_text  # trav.io imports no torch
+
+    atomic_write_text(path, text)
 
 
 def write_tables(sweep_dirs: str | Path | list, out_dir: str | Path | None = None,
