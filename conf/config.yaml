@@ -29,6 +29,9 @@ seed: 0
 # (parallel sweep jobs, DDP ranks), less one per DataLoader worker. Not in the paper: it keeps
 # trav from slowing down several-fold beside other busy processes (trav/threads.py).
 threads: auto
+# How idle OpenMP threads wait (exported as OMP_WAIT_POLICY unless already set): passive = sleep,
+# so a thread never spins for a core another process holds; default = the library's own policy.
+omp_wait_policy: passive
 
 label:
   split: train        # which split's frames to label (the training data)
@@ -60,6 +63,7 @@ eval:
   figures: 4               # prediction-beside-GT pictures (paper Fig. 5 style)
   bins: 1000               # threshold resolution of the best-F1 search
   per_class: true          # eval_classes.md: per-class traversable share, where frames have class images
+  min_class_pixels: 1000   # eval_classes.md marks classes with fewer evaluated pixels as too few to judge (our choice)
 
 inspect:
   split: all          # which split's frames to show

@@ -118,9 +118,16 @@ def test_apply_threads_sets_torch_and_children(monkeypatch):
 
     before = torch.get_num_threads()
     monkeypatch.setenv("OMP_NUM_THREADS", "7")
+    monkeypatch.delenv("OMP_WAIT_POLICY", raising=False)
     try:
         assert apply_threads(1) == 1 and torch.get_num_threads() == 1
         assert os.environ["OMP_NUM_THREADS"] == "1" and os.environ["MKL_NUM_THREADS"] == "1"
+        assert os.environ["OMP_WAIT_POLICY"] == "PASSIVE"  # for the processes trav starts
+        monkeypatch.setenv("OMP_WAIT_POLICY", "ACTIVE")
+        apply_threads(1)
+        assert os.environ["OMP_WAIT_POLICY"] == "ACTIVE"  # the user's own wins
+        with pytest.raises(ConfigError, match="omp_wait_policy="):
+            apply_threads(1, "spin")
     finally:
         torch.set_num_threads(before)
 
@@ -164,3 +171,38 @@ def test_quiet_drops_only_the_noise(caplog):
         warnings.warn("`isinstance(treespec, LeafSpec)` is deprecated, use ...", FutureWarning, stacklevel=1)
         warnings.warn("a real warning", UserWarning, stacklevel=1)
     assert [str(w.message) for w in got] == ["a real warning"]
+
+
+def test_class_table_marks_classes_with_too_few_pixels():
+    from trav.stages.evaluate import format_class_table
+
+    text = format_class_table([("grass", "traversable", 52000, 0.97), ("log", "not", 120, 0.5)], 0.42, 1000)
+    rows = {r.split("|")[1].strip(): [c.strip() for c in r.split("|")[1:-1]] for r in text.splitlines()
+            if r.startswith("| ") and not r.startswith("| class")}
+    assert rows["grass"][2:] == ["52000", "97.0", ""]
+    assert rows["log"][2:] == ["120", "50.0", "too few pixels to judge"]
+
+
+def test_label_figure_is_a_grid_that_says_why(tmp_path: Path):
+    import cv2
+    import numpy as np
+
+    from trav.data import Calib, Frame
+    from trav.labelers.base import LabelResult
+    from trav.stages.label_figures import label_figure
+
+    H, W = 48, 64
+    img = np.full((H, W, 3), 120, np.uint8)
+    masks = np.zeros((3, H, W), bool)
+    masks[0, 24:], masks[1, 12:], masks[2, :] = True, True, True
+    neg = np.array([[10.0, 14.0], [50.0, 14.0]], np.float32)  # inside candidates 1 and 2 only
+    res = LabelResult(masks[0].astype(np.uint8), np.concatenate([neg, [[30.0, 40.0]]]).astype(np.float32),
+                      np.array([0, 0, 1], np.uint8),
+                      {"candidates": masks, "scores": np.array([0.76, 0.79, 0.5], np.float32), "chosen": np.int64(0)})
+    gt = np.zeros((H, W), np.uint8)
+    gt[24:] = 1
+    frame = Frame(image=img, points=np.zeros((0, 4), np.float32), calib=Calib(np.eye(3), np.eye(4), (W, H)),
+                  pose=None, timestamp=0.0, sequence="s", index=0, frame_id="0", gt=gt)
+    label_figure(frame, res, tmp_path / "f.png", chosen_because="lowest_negative_activation")
+    h, w = cv2.imread(str(tmp_path / "f.png")).shape[:2]
+    assert h > w / 3, "a grid, not a strip"  # two rows of 3-4 panels

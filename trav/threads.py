@@ -3,7 +3,8 @@
 A robot computer, a shared server, a sweep's parallel jobs or DataLoader workers always run
 beside trav. torch's default (one OpenMP thread per core) then oversubscribes the CPU: a
 thread whose core is taken holds up every parallel region while the others spin waiting for
-it, and one busy process beside trav made training about 5x slower. So trav picks the count:
+it: one busy process beside trav made a training epoch 6x slower (66 s instead of 11 s).
+So trav picks the count and how idle threads wait:
 
 * ``threads: auto`` (default): an ``OMP_NUM_THREADS`` the user exported wins; otherwise the
   cores this process may use (``os.sched_getaffinity``, which honours ``taskset``, cgroups'
@@ -12,6 +13,12 @@ it, and one busy process beside trav made training about 5x slower. So trav pick
   (``trainer.devices`` with a ``ddp`` strategy), less one core per DataLoader worker
   (``train.num_workers``; torch gives each worker one thread). At least 1.
 * ``threads: N``: exactly N per process.
+
+* ``omp_wait_policy: passive`` (default): trav exports ``OMP_WAIT_POLICY=PASSIVE`` (unless the
+  user exported one), so an OpenMP thread that waits at a barrier sleeps instead of spinning
+  for a core another process holds. With 2 threads on 2 busy cores that alone took a training
+  epoch from 79 s to 2.5 s (``bench/contention.py --quick`` on a shared machine).
+  ``omp_wait_policy: default`` leaves the OpenMP library's own policy.
 
 :func:`apply_threads` must run before torch creates its thread pool: it exports
 ``OMP_NUM_THREADS``/``MKL_NUM_THREADS`` (read when torch is imported, and inherited by the
@@ -74,8 +81,19 @@ def resolve_threads(setting: Any, *, processes: int = 1, workers: int = 0,
     return n
 
 
-def apply_threads(n: int) -> int:
-    """Make ``n`` the intra-op thread count of this process and of the processes it starts."""
+WAIT_POLICIES = ("passive", "default")
+
+
+def apply_threads(n: int, wait_policy: str = "passive") -> int:
+    """Make ``n`` the intra-op thread count of this process and of the processes it starts.
+
+    ``wait_policy="passive"`` also exports ``OMP_WAIT_POLICY=PASSIVE`` unless the user set one;
+    OpenMP reads it when torch loads, so it takes effect only before ``import torch``.
+    """
+    if wait_policy not in WAIT_POLICIES:
+        raise ConfigError(f"omp_wait_policy={wait_policy!r}: must be one of {', '.join(WAIT_POLICIES)}")
+    if wait_policy == "passive":
+        os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
     os.environ["OMP_NUM_THREADS"] = str(n)
     os.environ["MKL_NUM_THREADS"] = str(n)
     torch = sys.modules.get("torch")
@@ -91,4 +109,4 @@ def configure_threads(cfg: Mapping[str, Any], n_jobs: int | None = None) -> int:
                         workers=int(train.get("num_workers", 0) or 0))
     log.debug("intra-op threads: %d (threads=%s, %d cores available)", n, cfg.get("threads", "auto"),
               available_cores())
-    return apply_threads(n)
+    return apply_threads(n, str(cfg.get("omp_wait_policy", "passive")))

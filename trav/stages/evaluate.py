@@ -100,11 +100,16 @@ def class_rows(rates: dict[int, tuple[float, int]], cmap) -> list[tuple[str, str
     return sorted(rows, key=lambda r: (r[1] != "traversable", -r[2]))
 
 
-def format_class_table(rows: list[tuple[str, str, int, float]], threshold: float) -> str:
+def format_class_table(rows: list[tuple[str, str, int, float]], threshold: float, min_pixels: int = 0) -> str:
+    """Markdown: one row per class (name, GT kind, pixel count, share predicted traversable);
+    a class with fewer than ``min_pixels`` evaluated pixels is marked too few to judge."""
     lines = [f"Per class at the best-F1 threshold {threshold:.3f}: % of the class's pixels predicted "
-             "traversable (recall for traversable classes, FPR for the others).", "",
-             "| class | GT | pixels | % predicted traversable |", "|---|---|---:|---:|"]
-    lines += [f"| {n} | {g} | {px} | {100 * r:.1f} |" for n, g, px, r in rows]
+             "traversable (recall for traversable classes, FPR for the others). pixels: the class's "
+             f"evaluated pixels at eval.image_size; under {min_pixels} (eval.min_class_pixels) the share is "
+             "too noisy to judge.", "",
+             "| class | GT | pixels | % predicted traversable | note |", "|---|---|---:|---:|---|"]
+    lines += [f"| {n} | {g} | {px} | {100 * r:.1f} | {'too few pixels to judge' if px < min_pixels else ''} |"
+              for n, g, px, r in rows]
     return "\n".join(lines) + "\n"
 
 
@@ -156,7 +161,8 @@ def run_eval(ctx: RunContext) -> dict[str, float]:
     out = {f"eval/{k}": float(m[k]) for k in (*TABLE_KEYS, "threshold")}
     if per_class is not None and per_class.hist:
         rows = class_rows(per_class.rates(m["threshold"]), cmap)
-        atomic_write_text(ctx.out_dir / "eval_classes.md", format_class_table(rows, m["threshold"]))
+        table = format_class_table(rows, m["threshold"], int(ecfg.get("min_class_pixels", 0)))
+        atomic_write_text(ctx.out_dir / "eval_classes.md", table)
         out.update({f"eval/class/{r[0]}": r[3] for r in rows})
     out["eval/frames"] = float(j)
     return out

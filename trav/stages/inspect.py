@@ -79,7 +79,8 @@ def inspect_frame(ctx: RunContext, seq: Sequence, frame: Frame, grid: BevGrid) -
         fp_img = np.zeros(frame.image.shape[:2], bool)
         fp_bev = np.zeros(grid.shape, bool)
 
-    pts_img = draw_points(frame.image, uv, colorize(rng, 0.0, np.percentile(rng, 95) if len(rng) else 1.0))
+    r_max = float(np.percentile(rng, 95)) if len(rng) else 1.0
+    pts_img = draw_points(frame.image, uv, colorize(rng, 0.0, r_max))
     fp_panel = overlay_mask(frame.image, fp_img, FOOTPRINT_BLUE, 0.5)
     if frame.gt is not None:  # GT boundaries, to see whether the footprint stays on traversable ground
         fp_panel[mask_outline(frame.gt == 1, 1)] = (40, 220, 60)
@@ -87,9 +88,17 @@ def inspect_frame(ctx: RunContext, seq: Sequence, frame: Frame, grid: BevGrid) -
     fig, axes = plt.subplots(1, 3, figsize=(18, 5.2), gridspec_kw={"width_ratios": [1.6, 1.6, 1]})
     axes[0].imshow(pts_img)
     axes[0].set_title(f"LiDAR on image ({int(proj.valid.sum())} points in view, colour = range)")
+    ranges = matplotlib.cm.ScalarMappable(matplotlib.colors.Normalize(0.0, r_max), cmap="turbo")
+    fig.colorbar(ranges, ax=axes[0], orientation="horizontal", fraction=0.05, pad=0.03,
+                 label="range from the LiDAR (m); points beyond the 95th percentile get the top colour")
     axes[1].imshow(fp_panel)
     title = f"footprint of {len(future) - 1} future poses (h={fp.sensor_height:.2f} m, r={fp.radius:.2f} m)"
     axes[1].set_title(title if has_fp else "no footprint (no pose or no future motion)")
+    handles = [matplotlib.patches.Patch(color=np.array(FOOTPRINT_BLUE) / 255, alpha=0.6, label="footprint")]
+    if frame.gt is not None:
+        handles.append(matplotlib.lines.Line2D([], [], color=(40 / 255, 220 / 255, 60 / 255), lw=2,
+                                               label="edge of GT traversable"))
+    axes[1].legend(handles=handles, loc="lower center", bbox_to_anchor=(0.5, -0.16), ncol=2, frameon=False)
     # BEV: forward up, left to the left (extent in metres)
     ax = axes[2]
     extent = (grid.y_range[1], grid.y_range[0], grid.x_range[0], grid.x_range[1])
@@ -97,8 +106,9 @@ def inspect_frame(ctx: RunContext, seq: Sequence, frame: Frame, grid: BevGrid) -
     pts = frame.points
     inside = (pts[:, 0] > grid.x_range[0]) & (pts[:, 0] < grid.x_range[1]) & (pts[:, 1] > grid.y_range[0]) & (pts[:, 1] < grid.y_range[1])
     z = pts[inside, 2]
-    ax.scatter(pts[inside, 1], pts[inside, 0], c=z, s=0.3, cmap="viridis",
-               vmin=np.percentile(z, 2) if len(z) else 0, vmax=np.percentile(z, 98) if len(z) else 1)
+    heights = ax.scatter(pts[inside, 1], pts[inside, 0], c=z, s=0.3, cmap="viridis",
+                         vmin=np.percentile(z, 2) if len(z) else 0, vmax=np.percentile(z, 98) if len(z) else 1)
+    fig.colorbar(heights, ax=ax, fraction=0.046, pad=0.02, label="height z (m, LiDAR frame)")
     in_view = pts[proj.valid]
     ax.scatter(in_view[:, 1], in_view[:, 0], s=0.2, c="red", alpha=0.15)
     ax.plot([0], [0], marker="^", color="k", markersize=8)

@@ -100,7 +100,8 @@ def run_label(ctx: RunContext) -> dict[str, float]:
             if figure_every and j % figure_every == 0:
                 from trav.stages.label_figures import label_figure
 
-                label_figure(frame, result, ctx.figures_dir / f"label_{key}.png", title=f"{ctx.cfg.labeler.name}: {key}")
+                label_figure(frame, result, ctx.figures_dir / f"label_{key}.png", title=f"{ctx.cfg.labeler.name}: {key}",
+                             chosen_because=ctx.cfg.labeler.get("retrieval"))
         elif status == "skipped":
             continue
         frame = frame if frame is not None else seq[i]
