@@ -59,9 +59,11 @@ def test_help_cfg_and_config_errors_import_no_torch(tmp_path: Path):
     assert not _torch_imported(r)
 
 
-def test_tables_cli_imports_no_torch(tmp_path: Path):
+def test_tables_and_import_bag_clis_import_no_torch(tmp_path: Path):
     r = _probe("experiments.tables", str(tmp_path), cwd=tmp_path)
     assert r.returncode != 0 and not _torch_imported(r)
+    r = _probe("trav.tools.import_bag", "--help", cwd=tmp_path)
+    assert r.returncode == 0 and "--camera-info-topic" in r.stdout and not _torch_imported(r)
 
 
 def test_data_error_is_one_line_and_full_error_shows_traceback(tmp_path: Path):
