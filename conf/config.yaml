@@ -24,6 +24,15 @@ stages: [label, train, eval]
 
 seed: 0
 
+# Intra-op CPU threads per process (torch/OpenMP/MKL). auto: an exported OMP_NUM_THREADS, else
+# the cores this process may use (os.sched_getaffinity) divided among the processes trav starts
+# (parallel sweep jobs, DDP ranks), less one per DataLoader worker. Not in the paper: it keeps
+# trav from slowing down several-fold beside other busy processes (trav/threads.py).
+threads: auto
+# How idle OpenMP threads wait (exported as OMP_WAIT_POLICY unless already set): passive = sleep,
+# so a thread never spins for a core another process holds; default = the library's own policy.
+omp_wait_policy: passive
+
 label:
   split: train        # which split's frames to label (the training data)
   shard: 0            # this process's shard ...
@@ -55,6 +64,7 @@ eval:
   figures: 4               # prediction-beside-GT pictures (paper Fig. 5 style)
   bins: 1000               # threshold resolution of the best-F1 search
   per_class: true          # eval_classes.md: per-class traversable share, where frames have class images
+  min_class_pixels: 1000   # eval_classes.md marks classes with fewer evaluated pixels as too few to judge (our choice)
 
 predict:
   checkpoint: null         # null: this run's trained network (<run>/checkpoints/last.ckpt)

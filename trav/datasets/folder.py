@@ -12,6 +12,7 @@ import yaml
 from trav.data import Calib, Frame, Sequence, Trajectory
 from trav.datasets.base import Dataset
 from trav.datasets.classes import ClassMap
+from trav.errors import DataNotFoundError
 from trav.io import (
     DataError,
     check_label_size,
@@ -191,7 +192,7 @@ class FolderDataset(Dataset):
         rootp = Path(root)
         self.max_pose_gap_s = None if max_pose_gap_s is None else float(max_pose_gap_s)
         if not rootp.is_dir():
-            raise FileNotFoundError(f"{rootp}: dataset root not found (config key dataset.root)")
+            raise DataNotFoundError(f"{rootp}: dataset root not found (config key dataset.root)")
         if split is None and (rootp / "splits.yaml").is_file():
             split = read_yaml(rootp / "splits.yaml", "splits file")
         super().__init__(root=str(rootp), split=split, sequences=sequences)

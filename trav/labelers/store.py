@@ -31,6 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
+from trav.errors import DataNotFoundError
 from trav.io import DataError, atomic_write_bytes, atomic_write_text, remove_stale_tmp
 from trav.labelers.base import LabelResult
 
@@ -132,7 +133,7 @@ class LabelStore:
         """Frame ``key``'s label; :class:`~trav.io.DataError` naming the file if it is corrupt."""
         path = self.frame_path(key)
         if not path.is_file():
-            raise FileNotFoundError(f"{path}: no label for frame {key} (run stages=[label] first)")
+            raise DataNotFoundError(f"{path}: no label for frame {key} (run stages=[label] first)")
         try:
             with np.load(path) as z:
                 debug = {k[len("debug_"):]: z[k] for k in z.files if k.startswith("debug_")}

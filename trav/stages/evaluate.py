@@ -21,6 +21,7 @@ import torch
 from tqdm import tqdm
 
 from trav.datasets.datamodule import TravDataModule
+from trav.errors import DataError, DataNotFoundError
 from trav.io import atomic_write_text
 from trav.metrics import BestF1Accumulator, ClassRateAccumulator
 from trav.stages.context import RunContext
@@ -46,7 +47,7 @@ def load_module(ctx: RunContext):
         return ctx.state["module"]
     path = Path(ckpt) if ckpt is not None else ctx.out_dir / "checkpoints" / "last.ckpt"
     if not path.is_file():
-        raise FileNotFoundError(f"{path}: no checkpoint to evaluate; run stages=[...,train,eval] or set eval.checkpoint=PATH")
+        raise DataNotFoundError(f"{path}: no checkpoint to evaluate; run stages=[...,train,eval] or set eval.checkpoint=PATH")
     return TravLightningModule.load_from_checkpoint(str(path), map_location="cpu")
 
 
@@ -109,11 +110,16 @@ def class_rows(rates: dict[int, tuple[float, int]], cmap) -> list[tuple[str, str
     return sorted(rows, key=lambda r: (r[1] != "traversable", -r[2]))
 
 
-def format_class_table(rows: list[tuple[str, str, int, float]], threshold: float) -> str:
+def format_class_table(rows: list[tuple[str, str, int, float]], threshold: float, min_pixels: int = 0) -> str:
+    """Markdown: one row per class (name, GT kind, pixel count, share predicted traversable);
+    a class with fewer than ``min_pixels`` evaluated pixels is marked too few to judge."""
     lines = [f"Per class at the best-F1 threshold {threshold:.3f}: % of the class's pixels predicted "
-             "traversable (recall for traversable classes, FPR for the others).", "",
-             "| class | GT | pixels | % predicted traversable |", "|---|---|---:|---:|"]
-    lines += [f"| {n} | {g} | {px} | {100 * r:.1f} |" for n, g, px, r in rows]
+             "traversable (recall for traversable classes, FPR for the others). pixels: the class's "
+             f"evaluated pixels at eval.image_size; under {min_pixels} (eval.min_class_pixels) the share is "
+             "too noisy to judge.", "",
+             "| class | GT | pixels | % predicted traversable | note |", "|---|---|---:|---:|---|"]
+    lines += [f"| {n} | {g} | {px} | {100 * r:.1f} | {'too few pixels to judge' if px < min_pixels else ''} |"
+              for n, g, px, r in rows]
     return "\n".join(lines) + "\n"
 
 
@@ -136,7 +142,7 @@ def run_eval(ctx: RunContext) -> dict[str, float]:
     fig_at = set(np.linspace(0, len(ds) - 1, min(n_fig, len(ds))).round().astype(int).tolist()) if n_fig > 0 and len(ds) else set()
     j = 0
     with torch.inference_mode():
-        for batch in tqdm(loader, desc="eval", unit="batch"):
+        for batch in tqdm(ctx.limit(loader), desc="eval", unit="batch", total=ctx.fast_dev_run or len(loader)):
             prob = torch.sigmoid(module._logits(batch))[:, 0].numpy()
             gt = batch["gt"].numpy()
             for b in range(len(prob)):
@@ -150,7 +156,7 @@ def run_eval(ctx: RunContext) -> dict[str, float]:
                     keep.append((j, prob[b], gt[b]))
                 j += 1
     if acc.pos.sum() + acc.neg.sum() == 0:
-        raise RuntimeError(f"the {ecfg.split} split has no ground truth to evaluate against")
+        raise DataError(f"the {ecfg.split} split has no ground truth to evaluate against")
     m = acc.compute()
     import cv2
 
@@ -165,7 +171,8 @@ def run_eval(ctx: RunContext) -> dict[str, float]:
     out = {f"eval/{k}": float(m[k]) for k in (*TABLE_KEYS, "threshold")}
     if per_class is not None and per_class.hist:
         rows = class_rows(per_class.rates(m["threshold"]), cmap)
-        atomic_write_text(ctx.out_dir / "eval_classes.md", format_class_table(rows, m["threshold"]))
+        table = format_class_table(rows, m["threshold"], int(ecfg.get("min_class_pixels", 0)))
+        atomic_write_text(ctx.out_dir / "eval_classes.md", table)
         out.update({f"eval/class/{r[0]}": r[3] for r in rows})
     out["eval/frames"] = float(j)
     ckpt = checkpoint_path(ctx)

@@ -23,6 +23,7 @@ from tqdm import tqdm
 
 from trav.data import Frame, Sequence
 from trav.datasets.agreement import lidar_pixel_label_agreement
+from trav.errors import ConfigError
 from trav.geometry.footprint import BevGrid, footprint_bev_mask, footprint_image_mask
 from trav.geometry.projection import project_points
 from trav.geometry.transforms import geometry_points
@@ -51,11 +52,11 @@ def select_frames(sequences: list[Sequence], num: int, explicit: list[str] | Non
         for item in explicit:
             name, _, idx = str(item).rpartition(":")
             if name not in by_name:
-                raise ValueError(f"inspect.frames: unknown sequence {name!r} in {item!r}; have {sorted(by_name)}")
+                raise ConfigError(f"inspect.frames: unknown sequence {name!r} in {item!r}; have {sorted(by_name)}")
             k = by_name[name]
             i = int(idx)
             if not 0 <= i < len(sequences[k]):
-                raise ValueError(f"inspect.frames: {item!r} out of range (sequence has {len(sequences[k])} frames)")
+                raise ConfigError(f"inspect.frames: {item!r} out of range (sequence has {len(sequences[k])} frames)")
             out.append((k, i))
         return out
     flat = [(k, i) for k, s in enumerate(sequences) for i in range(len(s))]
@@ -88,7 +89,8 @@ def inspect_frame(ctx: RunContext, seq: Sequence, frame: Frame, grid: BevGrid) -
         fp_img = np.zeros(frame.image.shape[:2], bool)
         fp_bev = np.zeros(grid.shape, bool)
 
-    pts_img = draw_points(frame.image, uv, colorize(rng, 0.0, np.percentile(rng, 95) if len(rng) else 1.0))
+    r_max = float(np.percentile(rng, 95)) if len(rng) else 1.0
+    pts_img = draw_points(frame.image, uv, colorize(rng, 0.0, r_max))
     fp_panel = overlay_mask(frame.image, fp_img, FOOTPRINT_BLUE, 0.5)
     if frame.gt is not None:  # GT boundaries, to see whether the footprint stays on traversable ground
         fp_panel[mask_outline(frame.gt == 1, 1)] = (40, 220, 60)
@@ -98,11 +100,19 @@ def inspect_frame(ctx: RunContext, seq: Sequence, frame: Frame, grid: BevGrid) -
     fig, axes = plt.subplots(1, 3, figsize=(18, 5.2), gridspec_kw={"width_ratios": [1.6, 1.6, 1]})
     axes[0].imshow(pts_img)
     axes[0].set_title(f"LiDAR on image ({int(proj.valid.sum())} points in view, colour = range)")
+    ranges = matplotlib.cm.ScalarMappable(matplotlib.colors.Normalize(0.0, r_max), cmap="turbo")
+    fig.colorbar(ranges, ax=axes[0], orientation="horizontal", fraction=0.05, pad=0.03,
+                 label="range from the LiDAR (m); points beyond the 95th percentile get the top colour")
     axes[1].imshow(fp_panel)
     title = f"footprint of {len(future) - 1} future poses (h={h:.2f} m, r={fp.radius:.2f} m)"
     if frame.ego_mask is not None:
         title += ", ego mask magenta"
     axes[1].set_title(title if has_fp else "no footprint (no pose or no future motion)")
+    handles = [matplotlib.patches.Patch(color=np.array(FOOTPRINT_BLUE) / 255, alpha=0.6, label="footprint")]
+    if frame.gt is not None:
+        handles.append(matplotlib.lines.Line2D([], [], color=(40 / 255, 220 / 255, 60 / 255), lw=2,
+                                               label="edge of GT traversable"))
+    axes[1].legend(handles=handles, loc="lower center", bbox_to_anchor=(0.5, -0.16), ncol=2, frameon=False)
     # BEV: forward up, left to the left (extent in metres)
     ax = axes[2]
     extent = (grid.y_range[1], grid.y_range[0], grid.x_range[0], grid.x_range[1])
@@ -110,8 +120,9 @@ def inspect_frame(ctx: RunContext, seq: Sequence, frame: Frame, grid: BevGrid) -
     pts = geometry_points(frame.points, calib)  # base frame when the calibration has one
     inside = (pts[:, 0] > grid.x_range[0]) & (pts[:, 0] < grid.x_range[1]) & (pts[:, 1] > grid.y_range[0]) & (pts[:, 1] < grid.y_range[1])
     z = pts[inside, 2]
-    ax.scatter(pts[inside, 1], pts[inside, 0], c=z, s=0.3, cmap="viridis",
-               vmin=np.percentile(z, 2) if len(z) else 0, vmax=np.percentile(z, 98) if len(z) else 1)
+    heights = ax.scatter(pts[inside, 1], pts[inside, 0], c=z, s=0.3, cmap="viridis",
+                         vmin=np.percentile(z, 2) if len(z) else 0, vmax=np.percentile(z, 98) if len(z) else 1)
+    fig.colorbar(heights, ax=ax, fraction=0.046, pad=0.02, label="height z (m, LiDAR frame)")
     in_view = pts[proj.valid]
     ax.scatter(in_view[:, 1], in_view[:, 0], s=0.2, c="red", alpha=0.15)
     ax.plot([0], [0], marker="^", color="k", markersize=8)
@@ -140,6 +151,7 @@ def run_inspect(ctx: RunContext) -> dict[str, float]:
     icfg = ctx.cfg.inspect
     sequences = ctx.dataset.sequences(str(icfg.split))
     picks = select_frames(sequences, int(icfg.num_frames), list(icfg.frames) if icfg.frames else None)
+    picks = ctx.limit(picks)  # smoke run: one frame
     grid = BevGrid(tuple(icfg.bev.x_range), tuple(icfg.bev.y_range), float(icfg.bev.resolution))
     per_frame: list[dict[str, float]] = []
     gt_tiles, gt_titles = [], []
@@ -148,7 +160,7 @@ def run_inspect(ctx: RunContext) -> dict[str, float]:
         per_frame.append(inspect_frame(ctx, sequences[k], frame, grid))
     n_sheet = int(icfg.contact_sheet)
     if n_sheet > 0:
-        for k, i in select_frames(sequences, n_sheet, None):
+        for k, i in ctx.limit(select_frames(sequences, n_sheet, None)):
             frame = sequences[k][i]
             if frame.gt is not None:
                 gt_tiles.append(overlay_gt(frame.image, frame.gt))
