@@ -22,7 +22,13 @@ defaults:
 # pipeline: label the training split, train on the labels, evaluate on the test split's GT).
 stages: [label, train, eval]
 
-seed: 0
+seed: 0             # drives network init and data order (the labels do not depend on it)
+
+# table=...: every row runs with seeds 0..seeds-1 (a sweep over `seed`); the tables show
+# mean ± std per column with the number of runs (experiments/tables.py). The labels are made
+# once and shared through the label store, whose key holds no seed.
+table:
+  seeds: 1
 
 label:
   split: train        # which split's frames to label (the training data)

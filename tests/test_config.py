@@ -40,7 +40,7 @@ def dataset_overrides(name: str, tmp_path: Path) -> list[str]:
         from tests.conftest import write_folder_drive
 
         return [f"dataset.root={write_folder_drive(tmp_path / 'f')}"]
-    if name == "synthetic":
+    if name in ("synthetic", "synthetic_hard"):
         from tests.synthetic_tiny import TINY_OVERRIDES
 
         return [f"dataset.root={tmp_path / 'syn'}", *TINY_OVERRIDES]

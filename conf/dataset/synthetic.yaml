@@ -31,6 +31,12 @@ cell: 0.05                   # heightfield cell (m)
 # on and beside the drivable ground (never on the driven path) and textured exactly like the
 # ground around them, so only geometry (LiDAR, shading) tells them. 0: off, world unchanged.
 camouflage: 0.0
+# Opt-in appearance traps (docs/synthetic-world.md; all on in dataset=synthetic_hard). Off,
+# they leave the world byte-identical.
+shadows: false               # cast shadows from every object onto everything
+sun_radius_deg: 1.0          # the sun's angular radius (deg): shadow penumbra width (with shadows)
+lighting: default            # default: random per sequence | shift: midday train, evening/overcast test
+tall_grass: 0.0              # patches of tall grass (traversable, LiDAR blades 0.2-0.5 m up) per 100 m
 # class -> traversability GT per kind (ontology in <world>/classes.yaml); the rest -> 0
 traversable:
   urban: [road]

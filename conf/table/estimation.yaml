@@ -13,7 +13,8 @@ hydra:
   mode: MULTIRUN
   sweep:
     dir: multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}_table_estimation
-    subdir: ${hydra:job.num}_${hydra:runtime.choices.dataset}_${hydra:runtime.choices.experiment}
+    subdir: ${hydra:job.num}_${hydra:runtime.choices.dataset}_s${seed}_${hydra:runtime.choices.experiment}
   sweeper:
     params:
       experiment: evaa_net,ftfoot,vstrong,ours
+      seed: range(0,${table.seeds})   # table.seeds=N: each row N times, seeds 0..N-1

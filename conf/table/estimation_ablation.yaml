@@ -9,8 +9,9 @@ hydra:
   mode: MULTIRUN
   sweep:
     dir: multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}_table_estimation_ablation
-    subdir: ${hydra:job.num}_${hydra:runtime.choices.dataset}_${hydra:runtime.choices.ablation}
+    subdir: ${hydra:job.num}_${hydra:runtime.choices.dataset}_s${seed}_${hydra:runtime.choices.ablation}
   sweeper:
     params:
       labeler: ours
       ablation: none,wo_lidar,wo_refined_loss
+      seed: range(0,${table.seeds})   # table.seeds=N: each row N times, seeds 0..N-1

@@ -9,7 +9,8 @@ hydra:
   mode: MULTIRUN
   sweep:
     dir: multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}_table_labeling
-    subdir: ${hydra:job.num}_${hydra:runtime.choices.dataset}_${hydra:runtime.choices.labeler}
+    subdir: ${hydra:job.num}_${hydra:runtime.choices.dataset}_s${seed}_${hydra:runtime.choices.labeler}
   sweeper:
     params:
       labeler: evaa,ralcf,ours
+      seed: range(0,${table.seeds})   # table.seeds=N: each row N times, seeds 0..N-1

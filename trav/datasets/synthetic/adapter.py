@@ -36,6 +36,12 @@ class SyntheticDataset(FolderDataset):
         speed: driving speed (m/s). cell: heightfield cell size (m).
         camouflage: obstacles per 100 m of route that look exactly like the ground around
             them (class ``camo_rock``, GT 0; only geometry tells them); 0 (default) is off.
+        shadows: cast shadows, soft over the sun's angular radius ``sun_radius_deg`` (deg).
+        lighting: ``default`` (random per sequence) or ``shift`` (midday train sequences,
+            evening / overcast test sequences: a domain shift).
+        tall_grass: patches of tall grass per 100 m (class ``tall_grass``, traversable; the
+            LiDAR sees its blades 0.2-0.5 m up); 0 (default) is off. The appearance traps are
+            ``docs/synthetic-world.md``'s; ``dataset=synthetic_hard`` turns them all on.
         traversable: kind -> class names labelled traversable in GT; ``ignore``: class names
             labelled 255. ``traversable_classes`` overrides the kind's list.
         workers: processes that render; ``progress``: show a progress bar.
@@ -62,6 +68,10 @@ class SyntheticDataset(FolderDataset):
         camera: Mapping | None = None,
         cell: float = 0.05,
         camouflage: float = 0.0,
+        shadows: bool = False,
+        sun_radius_deg: float = 1.0,
+        lighting: str = "default",
+        tall_grass: float = 0.0,
         traversable: Mapping[str, Seq[str]] | None = None,
         ignore: Seq[str] | None = None,
         workers: int = 2,
@@ -79,6 +89,8 @@ class SyntheticDataset(FolderDataset):
             raise KeyError(f"unknown synthetic sensor keys {sorted(unknown)} (dataset.lidar / dataset.camera)")
         trav_map = {**DEFAULT_TRAVERSABLE, **{k: list(v) for k, v in (traversable or {}).items()}}
         trav = list(traversable_classes) if traversable_classes is not None else trav_map.get(kind, [])
+        if tall_grass > 0 and traversable_classes is None and "tall_grass" not in trav:
+            trav.append("tall_grass")  # the robot drives through it, as through RELLIS-3D's grass
         ign = list(ignore_classes) if ignore_classes is not None else list(ignore or DEFAULT_IGNORE)
         defaults = SynthParams()
         self.params = SynthParams(
@@ -97,6 +109,8 @@ class SyntheticDataset(FolderDataset):
             lidar_dropout=float(lid.get("dropout", defaults.lidar_dropout)),
             lidar_height=float(lidar_height), cell=float(cell),
             traversable=tuple(trav), ignore=tuple(ign), camouflage=float(camouflage),
+            shadows=bool(shadows), sun_radius_deg=float(sun_radius_deg), lighting=str(lighting),
+            tall_grass=float(tall_grass),
         )
         folder = ensure_generated(self.params, root, workers=workers, progress=progress)
         self.cache_root = str(root)
@@ -107,3 +121,11 @@ class SyntheticDataset(FolderDataset):
         seq = super().load_sequence(name)
         seq.meta.update(kind=self.params.kind, synthetic=True)
         return seq
+
+
+@DATASETS.register("synthetic_hard")
+class SyntheticHardDataset(SyntheticDataset):
+    """The synthetic world with its appearance traps on: the same adapter (and arguments) as
+    ``synthetic``, registered under its own name so ``conf/dataset/synthetic_hard.yaml`` (the
+    preset: cast shadows, a train/test lighting shift, camouflaged blocks, tall grass) is an
+    option of the ``dataset`` group and its label store is its own."""

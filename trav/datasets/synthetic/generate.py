@@ -26,10 +26,14 @@ from trav.datasets.synthetic.drive import camera_extrinsic, intrinsics, trajecto
 from trav.datasets.synthetic.scenes import KINDS, build_world
 from trav.datasets.synthetic.sensors import render_camera, render_lidar
 from trav.datasets.synthetic.textures import CLASS_NAMES, ontology
+from trav.datasets.synthetic.traps import lighting_regime
 from trav.io import atomic_write_text, write_png, write_point_labels, write_scan
 
 #: Bump whenever the generator's output changes for the same parameters (invalidates caches).
 GENERATOR_VERSION = 2
+
+#: ``dataset.lighting`` options (``traps.lighting_regime``).
+LIGHTING_MODES = ("default", "shift")
 
 #: Per-kind class -> traversable mapping (the scene's GT semantics; conf mirrors it).
 DEFAULT_TRAVERSABLE = {"urban": ["road"], "offroad": ["dirt", "grass", "mud"], "campus": ["path", "sidewalk"]}
@@ -46,7 +50,12 @@ class SynthParams:
     trajectory poses; ``future_seconds`` of drive after the last frame (its footprint).
     ``camouflage``: ground-looking obstacles per 100 m of route (``scenes.add_camouflage``);
     0, the default, leaves it out of the hash and ``params.yaml``, so such worlds keep their
-    cache folder and bytes from before the option existed.
+    cache folder and bytes from before the option existed. The appearance traps of
+    ``dataset=synthetic_hard`` (``traps.py``, ``shadows.py``) follow the same rule:
+    ``shadows`` cast shadows, soft over the sun's angular radius ``sun_radius_deg``;
+    ``lighting`` ``default`` (random per sequence) or ``shift`` (midday train sequences,
+    evening / overcast test sequences); ``tall_grass`` patches per 100 m of route (class
+    ``tall_grass``, traversable; the LiDAR sees blades 0.2-0.5 m up).
     """
 
     kind: str = "offroad"
@@ -74,6 +83,10 @@ class SynthParams:
     traversable: tuple[str, ...] = field(default_factory=tuple)
     ignore: tuple[str, ...] = ("sky", "void")
     camouflage: float = 0.0
+    shadows: bool = False
+    sun_radius_deg: float = 1.0
+    lighting: str = "default"
+    tall_grass: float = 0.0
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
@@ -84,16 +97,30 @@ class SynthParams:
         if self.frames_per_sequence < 1 or self.frame_stride < 1:
             raise ValueError("frames_per_sequence and frame_stride must be >= 1")
         if not self.traversable:
-            object.__setattr__(self, "traversable", tuple(DEFAULT_TRAVERSABLE[self.kind]))
-        if self.camouflage < 0:
-            raise ValueError(f"dataset.camouflage must be >= 0, got {self.camouflage}")
+            extra = ("tall_grass",) if self.tall_grass > 0 else ()
+            object.__setattr__(self, "traversable", tuple(DEFAULT_TRAVERSABLE[self.kind]) + extra)
+        for key in ("camouflage", "tall_grass"):
+            if getattr(self, key) < 0:
+                raise ValueError(f"dataset.{key} must be >= 0, got {getattr(self, key)}")
+        if self.lighting not in LIGHTING_MODES:
+            raise ValueError(f"dataset.lighting={self.lighting!r} is not a lighting mode; valid: {', '.join(LIGHTING_MODES)}")
+        if self.sun_radius_deg <= 0:
+            raise ValueError(f"dataset.sun_radius_deg must be > 0, got {self.sun_radius_deg}")
 
     def fields(self) -> dict:
         """The parameters as a plain dict, without opt-in options left at their off value."""
         d = asdict(self)
-        if not self.camouflage:
-            d.pop("camouflage")
+        off = {"camouflage": not self.camouflage, "shadows": not self.shadows,
+               "sun_radius_deg": not self.shadows, "lighting": self.lighting == "default",
+               "tall_grass": not self.tall_grass}
+        for key, is_off in off.items():
+            if is_off:
+                d.pop(key)
         return d
+
+    def optional_classes(self) -> tuple[str, ...]:
+        """The opt-in classes this world places (written to its ``classes.yaml``)."""
+        return tuple(n for n, on in (("camo_rock", self.camouflage > 0), ("tall_grass", self.tall_grass > 0)) if on)
 
     def digest(self) -> str:
         blob = json.dumps({"v": GENERATOR_VERSION, **self.fields()}, sort_keys=True, default=list)
@@ -124,7 +151,8 @@ def sequence_world(p: SynthParams, i: int):
     world = build_world(p.kind, rng, drive_length=p.speed * duration + 2.0, cell=p.cell,
                         behind=min(p.lidar_max_range, 25.0), ahead=reach + 5.0,
                         half_width=min(0.67 * reach, 40.0), camouflage=p.camouflage,
-                        ground=tuple(DEFAULT_TRAVERSABLE[p.kind]))
+                        ground=tuple(DEFAULT_TRAVERSABLE[p.kind]), tall_grass=p.tall_grass,
+                        light_regime=lighting_regime(p.lighting, i, p.num_sequences, p.test_sequences))
     times, poses = trajectory(world.meta["route"], world.height_at, duration=duration, rate=p.rate,
                               speed=p.speed, lidar_height=p.lidar_height)
     idx = np.arange(p.frames_per_sequence) * p.frame_stride
@@ -137,7 +165,8 @@ def render_frame(p: SynthParams, world, T_world_lidar: np.ndarray, i: int, k: in
     rng = np.random.default_rng([p.seed, KINDS.index(p.kind), i, k, 7])
     T_world_cam = T_world_lidar @ calib.T_lidar_cam
     image, pcls = render_camera(world, T_world_cam, calib.K, calib.image_size, rng,
-                                max_range=p.camera_max_range)
+                                max_range=p.camera_max_range, shadows=p.shadows,
+                                sun_radius_deg=p.sun_radius_deg)
     pts, ptc = render_lidar(world, T_world_lidar, rng, beams=p.lidar_beams, vfov=tuple(p.lidar_vfov),
                             azimuth_steps=p.lidar_azimuth_steps, max_range=p.lidar_max_range,
                             range_noise=p.lidar_range_noise, dropout=p.lidar_dropout)
@@ -196,7 +225,7 @@ def generate(p: SynthParams, out_dir: str | Path, *, workers: int = 2, progress:
     split = {"train": names[: len(names) - n_test], "test": names[len(names) - n_test :]}
     atomic_write_text(out / "splits.yaml", yaml.safe_dump(split, sort_keys=False))
     atomic_write_text(out / "classes.yaml", yaml.safe_dump(
-        {"names": ontology(p.camouflage > 0), "traversable": list(p.traversable), "ignore": list(p.ignore)},
+        {"names": ontology(p.optional_classes()), "traversable": list(p.traversable), "ignore": list(p.ignore)},
         sort_keys=False))
     atomic_write_text(out / "params.yaml", yaml.safe_dump(
         {"generator_version": GENERATOR_VERSION, **json.loads(json.dumps(p.fields()))}, sort_keys=False))

@@ -177,15 +177,19 @@ def terrain(X: np.ndarray, Y: np.ndarray, amps: list[tuple[float, float]], offse
 
 def build_world(kind: str, rng: np.random.Generator, *, drive_length: float, cell: float = 0.05,
                 behind: float = 25.0, ahead: float = 65.0, half_width: float = 40.0,
-                camouflage: float = 0.0, ground: tuple[str, ...] = ()) -> World:
+                camouflage: float = 0.0, ground: tuple[str, ...] = (), tall_grass: float = 0.0,
+                light_regime: str = "default") -> World:
     """Build one sequence's world of ``kind`` around a fresh random route.
 
     ``drive_length`` (m) is how far the robot drives; the world extends ``behind`` metres before
     the start and ``ahead`` beyond the end (the camera's range) and ``half_width`` sideways.
     ``camouflage`` > 0 adds that many ground-looking obstacles per 100 m of route on the
     ``ground`` classes (:func:`add_camouflage`; drawn after the kind's scene, so at 0 the rng
-    stream and the world are unchanged). ``world.meta['route']`` holds the :class:`Route`."""
-    from trav.datasets.synthetic import scene_campus, scene_offroad, scene_urban
+    stream and the world are unchanged). ``tall_grass`` > 0 adds that many patches of tall grass
+    per 100 m (``traps.add_tall_grass``, after the camouflage); ``light_regime`` other than
+    ``default`` lights the sequence with ``traps.shifted_light``. ``world.meta['route']`` holds
+    the :class:`Route`."""
+    from trav.datasets.synthetic import scene_campus, scene_offroad, scene_urban, traps
 
     builders = {"urban": scene_urban.build, "offroad": scene_offroad.build, "campus": scene_campus.build}
     if kind not in builders:
@@ -197,9 +201,11 @@ def build_world(kind: str, rng: np.random.Generator, *, drive_length: float, cel
     route = make_route(rng, x_range[0] - 5, x_range[1] + 5, **params)
     world, X, Y, S, D = new_world(kind, route, x_range, half_width, cell)
     world.meta["route"] = route
-    world.light = make_light(rng, kind)
+    world.light = make_light(rng, kind) if light_regime == "default" else traps.shifted_light(rng, kind, light_regime)
     builders[kind](world, rng, route, X, Y, S, D)
     if camouflage > 0:
         world.meta["camouflage"] = add_camouflage(world, rng, route, S, camouflage, ground)
+    if tall_grass > 0:
+        world.meta["tall_grass"] = traps.add_tall_grass(world, rng, route, S, tall_grass, ground)
     world.finalize()
     return world

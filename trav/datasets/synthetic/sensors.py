@@ -9,6 +9,7 @@ import cv2
 import numpy as np
 
 from trav.datasets.synthetic.render import cast
+from trav.datasets.synthetic.shadows import sun_visibility
 from trav.datasets.synthetic.textures import (
     CLS,
     REFLECTIVITY,
@@ -31,7 +32,8 @@ def camera_rays(K: np.ndarray, size: tuple[int, int]) -> np.ndarray:
 
 def render_camera(world: World, T_world_cam: np.ndarray, K: np.ndarray, size: tuple[int, int],
                   rng: np.random.Generator, *, max_range: float = 60.0,
-                  noise_sigma: float = 1.5, blur_sigma: float = 0.5) -> tuple[np.ndarray, np.ndarray]:
+                  noise_sigma: float = 1.5, blur_sigma: float = 0.5, shadows: bool = False,
+                  sun_radius_deg: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
     """Render one camera frame.
 
     Args:
@@ -39,6 +41,8 @@ def render_camera(world: World, T_world_cam: np.ndarray, K: np.ndarray, size: tu
         K: (3, 3) intrinsics. size: ``(W, H)``. rng: sensor-noise generator.
         max_range: metres; farther ground is drawn as haze and labelled ``void``.
         noise_sigma: per-pixel Gaussian noise (in 8-bit levels). blur_sigma: optics blur (px).
+        shadows: cast shadows (``shadows.sun_visibility``, soft edges from ``sun_radius_deg``);
+            off, the sun reaches every face turned toward it, as before the option existed.
     Returns:
         ``(image (H, W, 3) uint8 RGB, classes (H, W) uint8 class ids)``; sky pixels get class
         ``sky``, rays that leave the range below the horizon ``void``.
@@ -62,7 +66,13 @@ def render_camera(world: World, T_world_cam: np.ndarray, K: np.ndarray, size: tu
         alb = surface_albedo(hits.cls[h], hits.inst[h], ph, n, hag)
         sun = np.asarray(light["sun_dir"], np.float32)
         lam = np.clip(n @ sun, 0.0, 1.0)[:, None]
-        sky_amb = 0.55 + 0.25 * np.clip(n[:, 2:3], 0, 1)  # faces toward the sky get more ambient
+        if shadows:
+            lit = lam[:, 0] > 0  # faces turned from the sun get none anyway: no ray needed
+            vis = np.zeros(len(lam), np.float32)
+            vis[lit] = sun_visibility(world, ph[lit], n[lit], sun, sun_radius_deg=sun_radius_deg)
+            lam = lam * vis[:, None]
+        # faces toward the sky get more ambient (overcast light: almost the same for all)
+        sky_amb = light.get("ambient_floor", 0.55) + light.get("ambient_tilt", 0.25) * np.clip(n[:, 2:3], 0, 1)
         shade = light["ambient"] * sky_amb * np.asarray(light["ambient_col"], np.float32) \
             + light["sun_int"] * lam * np.asarray(light["sun_col"], np.float32)
         c = alb * shade
@@ -100,13 +110,15 @@ def render_lidar(world: World, T_world_lidar: np.ndarray, rng: np.random.Generat
                  beams: int = 32, vfov: tuple[float, float] = (-25.0, 15.0),
                  azimuth_steps: int = 1024, max_range: float = 60.0, min_range: float = 0.8,
                  range_noise: float = 0.02, dropout: float = 0.02, intensity_noise: float = 0.03,
-                 water_dropout: float = 0.75) -> tuple[np.ndarray, np.ndarray]:
+                 water_dropout: float = 0.75, blade_share: float = 0.7) -> tuple[np.ndarray, np.ndarray]:
     """Scan the world from ``T_world_lidar`` (4, 4).
 
     Returns ``(points (M, 4) float32 x, y, z, intensity in the LiDAR frame, classes (M,)
     uint16)``; misses, returns closer than ``min_range`` and dropouts are omitted. Intensity
     is ``reflectivity(class) * |cos(incidence)| + noise`` in [0, 1]; water mostly drops the
-    beam (specular) or returns weakly; range noise is Gaussian along the beam.
+    beam (specular) or returns weakly; range noise is Gaussian along the beam. In tall grass
+    (class ``tall_grass``) a ``blade_share`` of the beams return from a blade 0.2-0.5 m above
+    the ground instead (:func:`_blade_returns`), the rest pass through to the ground.
     """
     d_l = lidar_rays(beams, vfov, azimuth_steps)
     R, o = T_world_lidar[:3, :3], T_world_lidar[:3, 3]
@@ -122,4 +134,27 @@ def render_lidar(world: World, T_world_lidar: np.ndarray, rng: np.random.Generat
     # a camouflaged obstacle reflects like the ground it imitates (only geometry differs)
     inten = REFLECTIVITY[appearance_class(cls, hits.inst[keep])[0]] * (0.35 + 0.65 * cos_inc) + rng.normal(0.0, intensity_noise, len(cls))
     out = np.concatenate([pts, np.clip(inten, 0, 1)[:, None]], 1).astype(np.float32)
+    tg = cls == CLS["tall_grass"]
+    if tg.any():  # never in a world without tall grass: its rng stream stays as it was
+        out[tg, :3] = _blade_returns(world, T_world_lidar, out[tg, :3], rng, blade_share)
     return out, cls.astype(np.uint16)
+
+
+def _blade_returns(world: World, T_world_lidar: np.ndarray, pts: np.ndarray, rng: np.random.Generator,
+                   share: float) -> np.ndarray:
+    """Move a ``share`` of the ground returns in tall grass onto a blade 0.2-0.5 m above the
+    ground: back along the beam to where it passes that high (``pts`` (M, 3) LiDAR frame).
+    A return keeps the ground where the blade's spot would leave the patch."""
+    R, o = T_world_lidar[:3, :3], T_world_lidar[:3, 3]
+    m = len(pts)
+    h = rng.uniform(0.2, 0.5, m)
+    take = rng.random(m) < share
+    r = np.linalg.norm(pts, axis=1)
+    d = pts / np.maximum(r, 1e-6)[:, None]
+    down = np.maximum(-(d @ R.T)[:, 2], 0.05)  # grazing beams: at most 20 x the height back
+    r_b = r - h / down
+    pw = o + (r_b[:, None] * d) @ R.T
+    ok = take & (r_b > 0.8) & (world.nearest(world.cls, pw[:, 0], pw[:, 1]) == CLS["tall_grass"])
+    out = pts.copy()
+    out[ok] = d[ok] * r_b[ok, None]
+    return out

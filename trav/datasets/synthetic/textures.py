@@ -14,24 +14,26 @@ CLASS_NAMES: dict[int, str] = {
     0: "void", 1: "sky", 2: "road", 3: "sidewalk", 4: "curb", 5: "dirt", 6: "grass",
     7: "lawn", 8: "flowerbed", 9: "mud", 10: "puddle", 11: "bush", 12: "tree", 13: "rock",
     14: "log", 15: "car", 16: "pole", 17: "building", 18: "bench", 19: "steps", 20: "path",
-    21: "camo_rock",
+    21: "camo_rock", 22: "tall_grass",
 }
 CLS = {name: cid for cid, name in CLASS_NAMES.items()}
 NUM_CLASSES = len(CLASS_NAMES)
 
-#: Classes only an opt-in option places (``dataset.camouflage``); a world without them writes
-#: the ontology without them, so default worlds stay byte-identical to earlier versions.
-OPTIONAL_CLASSES = ("camo_rock",)
+#: Classes only an opt-in option places (``dataset.camouflage``, ``dataset.tall_grass``); a
+#: world without them writes the ontology without them, so default worlds stay byte-identical
+#: to earlier versions.
+OPTIONAL_CLASSES = ("camo_rock", "tall_grass")
 
 #: Classes that stand up from the ground (the "obstacles" of the tests and docs).
 OBSTACLE_CLASSES = ("curb", "bush", "tree", "rock", "log", "car", "pole", "building", "bench", "steps",
                     "camo_rock")
 
 
-def ontology(optional: bool = False) -> dict[int, str]:
-    """class id -> name written to a world's ``classes.yaml``: without :data:`OPTIONAL_CLASSES`
-    unless ``optional``."""
-    return {i: n for i, n in CLASS_NAMES.items() if optional or n not in OPTIONAL_CLASSES}
+def ontology(optional: bool | tuple[str, ...] = False) -> dict[int, str]:
+    """class id -> name written to a world's ``classes.yaml``: without :data:`OPTIONAL_CLASSES`,
+    except all of them for ``optional=True`` or the named ones for a tuple of names."""
+    keep = set(OPTIONAL_CLASSES) if optional is True else set(optional or ())
+    return {i: n for i, n in CLASS_NAMES.items() if n not in OPTIONAL_CLASSES or n in keep}
 
 
 def _rgb(*hexes: str) -> list[tuple[float, float, float]]:
@@ -67,6 +69,9 @@ _APPEARANCE = {
     # camouflaged obstacle: never drawn with these (it takes the ground's look, see
     # appearance_class); the entry only keeps the tables dense
     "camo_rock": (_rgb("857462", "8b7a66", "7e6d5b", "8a7762"), 0.28, 0.7, 0.30),
+    # tall sparse grass (dataset.tall_grass): straw-green, coarser and brighter than grass;
+    # drawn flat for the camera, its blades are LiDAR returns 0.2-0.5 m up (sensors.py)
+    "tall_grass": (_rgb("9a9a52", "a3a058", "8f9450", "aaa766"), 0.42, 0.18, 0.45),
 }
 
 PALETTE = np.array([_APPEARANCE[CLASS_NAMES[i]][0] for i in range(NUM_CLASSES)], np.float32)

@@ -1,0 +1,168 @@
+"""The appearance traps of ``dataset=synthetic_hard``: cast shadows (the shadow ray), the
+train/test lighting split, tall grass that the LiDAR sees high, and the byte-identity of the
+default worlds (the traps off leave every written byte as it was before they existed)."""
+
+from __future__ import annotations
+
+import hashlib
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from trav.datasets.synthetic import SynthParams, generate
+from trav.datasets.synthetic.drive import camera_extrinsic, intrinsics
+from trav.datasets.synthetic.generate import render_frame, sequence_world
+from trav.datasets.synthetic.sensors import render_camera
+from trav.datasets.synthetic.shadows import sun_visibility
+from trav.datasets.synthetic.textures import CLS, ontology
+from trav.datasets.synthetic.traps import TEST_REGIMES, lighting_regime
+from trav.datasets.synthetic.world import World
+
+SUN = np.array([0.0, 0.6, 0.8])  # toward the sun: 53 deg up, over +y
+
+
+def flat_world(sphere: bool) -> World:
+    """A flat dirt plane, 20 m x 20 m, with (or without) a 1 m sphere 3 m up over the origin
+    pushed toward the sun, so its shadow falls on the origin."""
+    n = 401
+    z = np.zeros((n, n), np.float32)
+    w = World("offroad", -10.0, -10.0, 0.05, z, z.copy(), np.full((n, n), CLS["dirt"], np.uint8),
+              np.zeros((n, n), np.uint8))
+    if sphere:
+        c = SUN * (3.0 / SUN[2])  # on the ray from the origin toward the sun, 3 m up
+        w.add_spheres([(c[0], c[1], c[2], 1.0, CLS["rock"], 0)])
+    w.light = {"sun_dir": SUN.tolist(), "sun_col": [1.0, 1.0, 1.0], "sun_int": 0.8, "ambient": 0.5,
+               "ambient_col": [1.0, 1.0, 1.0], "sky_zenith": [0.3, 0.5, 0.8], "sky_horizon": [0.8, 0.8, 0.9],
+               "exposure": 1.0, "haze_dist": 200.0, "cloud_seed": 0.0, "cloud_threshold": 0.3}
+    w.finalize()
+    return w
+
+
+def test_shadow_ray_darkens_the_point_behind_an_occluder():
+    """The ground point on the sun's side of a sphere is in its umbra; without the sphere, or
+    far to the side, it sees the whole sun; the edge is soft (between 0 and 1)."""
+    pts = np.array([[0.0, 0.0, 0.0], [4.0, 0.0, 0.0]])
+    up = np.tile([0.0, 0.0, 1.0], (2, 1))
+    vis = sun_visibility(flat_world(True), pts, up, SUN, sun_radius_deg=1.0)
+    assert vis[0] < 0.05 and vis[1] > 0.95
+    assert sun_visibility(flat_world(False), pts, up, SUN)[0] > 0.95
+    # across the shadow's edge (the sphere's radius 1 m, seen from 3.75 m away): soft, monotone
+    xs = np.linspace(0.6, 1.5, 10)
+    edge = sun_visibility(flat_world(True), np.stack([xs, 0 * xs, 0 * xs], 1), np.tile([0, 0, 1.0], (10, 1)),
+                          SUN, sun_radius_deg=3.0)
+    assert np.all(np.diff(edge) >= -1e-6) and edge[0] < 0.5 < edge[-1]
+    assert ((edge > 0.05) & (edge < 0.95)).sum() >= 2
+
+
+def test_shadow_ray_sees_the_heightfield():
+    """A wall (a raised heightfield strip) between a point and the sun shades it too."""
+    w = flat_world(False)
+    rows = (w.grid()[1] > 1.0) & (w.grid()[1] < 1.5)  # a 2 m high wall 1-1.5 m toward the sun
+    w.height[rows] = 2.0
+    w.finalize()
+    vis = sun_visibility(w, np.array([[0.0, 0.0, 0.0], [0.0, -6.0, 0.0]]), np.tile([0, 0, 1.0], (2, 1)), SUN)
+    assert vis[0] < 0.05 and vis[1] > 0.95
+
+
+def test_camera_pixel_in_a_cast_shadow_is_darker():
+    """Rendered: the pixel that sees the shaded ground point is darker with the occluder than
+    without it, and unchanged where shadows are off."""
+    K = intrinsics((64, 48), 60.0)
+    T_lidar_cam = np.linalg.inv(camera_extrinsic((0.0, 0.0, 0.0), 60.0))
+    T_world_lidar = np.eye(4)
+    T_world_lidar[:3, 3] = [0.0, -4.0, 6.0]  # behind the origin, looking along +y and down
+    T_world_lidar[:3, :3] = [[0, -1, 0], [1, 0, 0], [0, 0, 1]]
+    T = T_world_lidar @ T_lidar_cam
+    p_cam = np.linalg.inv(T) @ np.array([0.0, 0.0, 0.0, 1.0])
+    u, v = (K @ (p_cam[:3] / p_cam[2]))[:2].round().astype(int)
+    assert 0 <= u < 64 and 0 <= v < 48
+    shaded = {}
+    for occ in (True, False):
+        for sh in (True, False):
+            img, _ = render_camera(flat_world(occ), T, K, (64, 48), np.random.default_rng(0), shadows=sh)
+            shaded[occ, sh] = float(img[v, u].astype(float).mean())
+    assert shaded[True, True] < 0.8 * shaded[False, True]
+    assert shaded[False, True] == pytest.approx(shaded[False, False], abs=3)
+
+
+def tiny(**kw) -> SynthParams:
+    base = dict(kind="offroad", num_sequences=3, test_sequences=2, frames_per_sequence=2, future_seconds=4.0,
+                image_size=(96, 64), lidar_beams=16, lidar_azimuth_steps=256,
+                camera_max_range=25.0, lidar_max_range=25.0)
+    return SynthParams(**{**base, **kw})
+
+
+def test_lighting_split_train_midday_test_evening_and_overcast():
+    assert [lighting_regime("shift", i, 5, 2) for i in range(5)] == ["midday"] * 3 + list(TEST_REGIMES)
+    assert lighting_regime("default", 4, 5, 2) == "default"
+    p = tiny(lighting="shift")
+    lights = [sequence_world(p, i)[0].light for i in range(3)]
+    train, evening, overcast = lights
+    elev = [np.degrees(np.arcsin(li["sun_dir"][2])) for li in lights]
+    assert elev[0] >= 35 and elev[1] <= 14  # low evening sun: long shadows
+    assert evening["exposure"] > train["exposure"]  # the camera opens up in the evening
+    # overcast: the ambient dominates the sun and barely depends on the face's direction
+    assert overcast["ambient"] > 5 * overcast["sun_int"] and overcast["ambient_tilt"] < 0.1
+    assert train["sun_int"] > train["ambient"] * 0.8
+    assert "lighting" in p.fields() and "lighting" not in tiny().fields()
+    with pytest.raises(ValueError, match="dataset.lighting"):
+        tiny(lighting="sunny")
+
+
+def test_tall_grass_is_traversable_flat_for_the_camera_high_for_the_lidar():
+    p = tiny(num_sequences=1, test_sequences=0, frames_per_sequence=3, tall_grass=40.0)
+    assert "tall_grass" in p.traversable and "tall_grass" in ontology(p.optional_classes()).values()
+    world, _, poses, idx = sequence_world(p, 0)
+    assert world.meta["tall_grass"] > 3
+    tg = world.cls == CLS["tall_grass"]
+    assert tg.any() and np.allclose(world.height[tg], world.floor[tg])  # no height: flat
+    above, seen = [], 0
+    for k, j in enumerate(idx):
+        _, pcls, pts, ptc = render_frame(p, world, poses[j], 0, k)
+        seen += int((pcls == CLS["tall_grass"]).sum())
+        T = poses[j]
+        pw = pts[:, :3].astype(np.float64) @ T[:3, :3].T + T[:3, 3]
+        m = ptc == CLS["tall_grass"]
+        above.append(pw[m, 2] - world.height_at(pw[m, 0], pw[m, 1]))
+    h = np.concatenate(above)
+    assert seen > 0 and len(h) > 50
+    blades = h > 0.1
+    assert 0.3 < blades.mean() < 0.95  # sparse: some beams reach the ground
+    assert np.quantile(h[blades], 0.05) > 0.12 and np.quantile(h[blades], 0.95) < 0.6
+    assert (p.class_map()(np.array([CLS["tall_grass"]])) == 1).all()
+
+
+# sha256 over (relative path, bytes) of every file of four tiny worlds, as written by the
+# generator before the appearance traps existed (GENERATOR_VERSION 2). A change here means the
+# default worlds' bytes changed: bump GENERATOR_VERSION and update these only if that is meant
+# (an upgrade of NumPy or OpenCV may change the PNG/float bytes too).
+PINNED = {
+    ("offroad", 0.0): "b6abbba08fe58c5978a4e559fcf7b9baadc56e02f85b0bb682a426b2333c2419",
+    ("urban", 0.0): "4ee9fc9f0673e0075a9ced64414c36629e1e0268cdc0fdae491818a5688122cc",
+    ("campus", 0.0): "1eb0f388f3bcb888b17ffbf8ae9f786fa1932da7df65ac04cb6ffec25b9ef6a5",
+    ("offroad", 60.0): "5eed308a57c256db15ad2f9f790d3643445e90a049b91c0682a3e877b735a7b1",
+}
+
+
+@pytest.mark.parametrize(("kind", "camouflage"), list(PINNED))
+def test_default_worlds_are_byte_identical(kind: str, camouflage: float, tmp_path: Path):
+    p = SynthParams(kind=kind, num_sequences=2, test_sequences=1, frames_per_sequence=2, future_seconds=3.0,
+                    image_size=(96, 64), lidar_beams=16, lidar_azimuth_steps=256, camera_max_range=25.0,
+                    lidar_max_range=25.0, camouflage=camouflage)
+    out = generate(p, tmp_path / "w", workers=1, progress=False)
+    h = hashlib.sha256()
+    for f in sorted(out.rglob("*")):
+        if f.is_file():
+            h.update(str(f.relative_to(out)).encode())
+            h.update(f.read_bytes())
+    assert h.hexdigest() == PINNED[kind, camouflage]
+
+
+def test_traps_off_leave_the_cache_key_alone_and_on_change_it():
+    off = tiny()
+    assert off.digest() == tiny(shadows=False, sun_radius_deg=1.0, lighting="default", tall_grass=0.0).digest()
+    assert off.digest() == tiny(sun_radius_deg=2.0).digest()  # no shadows: the radius is unused
+    keys = {tiny(shadows=True).digest(), tiny(shadows=True, sun_radius_deg=2.0).digest(),
+            tiny(lighting="shift").digest(), tiny(tall_grass=5.0).digest(), off.digest()}
+    assert len(keys) == 5
