@@ -2,8 +2,8 @@
 
 Registered in ``conf/config.yaml`` (``hydra.callbacks.tables``), so
 ``python -m trav.run -m labeler=evaa,ralcf,ours stages=[label]`` leaves
-``<sweep dir>/table_labeling.md`` (and ``table_estimation.md`` when the runs evaluated a
-network). Hydra builds callbacks for single runs too: this module imports only Hydra, and
+``<sweep dir>/table_labeling.md`` (and ``table_estimation.md`` and ``table_classes.md`` when
+the runs evaluated a network; rows of several seeds, ``table.seeds=N``, as mean ± std). Hydra builds callbacks for single runs too: this module imports only Hydra, and
 the table code only at the end of a multirun.
 """
 

@@ -18,8 +18,12 @@ named from its config (not its folder name, so hand-made runs and renamed dirs w
 :func:`labeling_table` / :func:`estimation_table` print the metrics in percent with one
 decimal, best per column in bold (per dataset; lower is better for FPR and FNR), with a
 Dataset column when the rows span several datasets. Runs whose rows would get the same name
-and the same numbers (e.g. the labels of every run of a network sweep) are shown once;
-same name but different numbers get the config keys that differ appended.
+and the same numbers (e.g. the labels of every run of a network sweep) are shown once; runs
+that differ only in ``seed`` (``table.seeds=N``) are one row, ``mean ± std`` over the seeds
+with the number of runs in the header, bold only where the best mean beats the runner-up by
+more than the two stds combined, else the tied rows in italics (``experiments/spread.py``);
+same name but other config differences get the config keys that differ appended.
+``table_classes.md`` (``experiments/class_table.py``) averages the per-class rates the same way.
 This module reads files only (no torch, no trav import), so it is cheap to call from a
 Hydra callback.
 """
@@ -35,6 +39,8 @@ import sys
 from pathlib import Path
 
 import yaml
+
+from experiments.spread import Row, cell, group_rows, mark_best, spread_note
 
 log = logging.getLogger("experiments.tables")
 
@@ -181,42 +187,16 @@ def collect(sweep_dir: str | Path) -> list[dict]:
 # ----------------------------------------------------------------------------- tables
 
 
-def _flatten(d, prefix: str = "") -> dict[str, object]:
-    if isinstance(d, dict):
-        out = {}
-        for k, v in d.items():
-            out.update(_flatten(v, f"{prefix}{k}."))
-        return out
-    return {prefix[:-1]: d}
-
-
-def _table_rows(rows: list[dict], kind: str, columns) -> list[tuple[str, str, dict, str]]:
-    """(dataset, method, metrics, dir) per row that has this table's metrics; duplicates of
-    name and numbers merged, name clashes with different numbers told apart by config."""
+def _table_rows(rows: list[dict], kind: str, columns) -> list[Row]:
+    """The rows of a table that has this kind's metrics: one per (dataset, method name), its
+    seeds averaged (:func:`experiments.spread.group_rows`)."""
     prefix, name_key = ("label/", "labeling_method") if kind == "labeling" else ("eval/", "estimation_method")
     keys = [prefix + k for k, _, _ in columns]
-    have = [r for r in rows if any(k in r["metrics"] for k in keys)]
     groups: dict[tuple[str, str], list[dict]] = {}
-    for r in have:
-        groups.setdefault((r["dataset"], r[name_key]), []).append(r)
-    out = []
-    for (ds, name), rs in groups.items():
-        unique: list[dict] = []
-        for r in rs:  # the same numbers under the same name: one row
-            vals = [r["metrics"].get(k) for k in keys]
-            if not any(vals == [u["metrics"].get(k) for k in keys] for u in unique):
-                unique.append(r)
-        if len(unique) == 1:
-            out.append((ds, name, {k[len(prefix):]: unique[0]["metrics"].get(k) for k in keys}, unique[0]["dir"]))
-            continue
-        flats = [_flatten(r["config"]) for r in unique]
-        diff = [k for k in flats[0].keys() | set().union(*flats)
-                if len({repr(f.get(k)) for f in flats}) > 1 and not k.startswith("paths.")]
-        diff.sort()
-        for r, f in zip(unique, flats, strict=True):
-            tag = ", ".join(f"{k}={f.get(k)}" for k in diff[:3]) or Path(r["dir"]).name
-            out.append((ds, f"{name} ({tag})", {k[len(prefix):]: r["metrics"].get(k) for k in keys}, r["dir"]))
-    return out
+    for r in rows:
+        if any(k in r["metrics"] for k in keys):
+            groups.setdefault((r["dataset"], r[name_key]), []).append(r)
+    return [row for (ds, name), rs in groups.items() for row in group_rows(ds, name, rs, keys, prefix)]
 
 
 def _order(name: str, order: dict[str, int]) -> tuple:
@@ -225,28 +205,28 @@ def _order(name: str, order: dict[str, int]) -> tuple:
     return (rank, name)
 
 
-def _markdown(trows, columns, order: dict[str, int], title: str) -> str:
-    datasets = list(dict.fromkeys(ds for ds, *_ in trows))
+def _markdown(trows: list[Row], columns, order: dict[str, int], title: str) -> str:
+    datasets = list(dict.fromkeys(t.dataset for t in trows))
     multi = len(datasets) > 1
-    head = (["Dataset"] if multi else []) + ["Method"] + [h for _, h, _ in columns]
+    ns = {t.n for t in trows}
+    spread = max(ns) > 1
+    n_col = spread and len(ns) > 1
+    method = f"Method (n={next(iter(ns))})" if spread and not n_col else "Method"
+    head = (["Dataset"] if multi else []) + [method] + (["n"] if n_col else []) + [h for _, h, _ in columns]
     lines = [title if multi else f"{title} Dataset: {datasets[0]}.", "",
              "| " + " | ".join(head) + " |",
-             "|" + "---|" * (2 if multi else 1) + "---:|" * len(columns)]
+             "|" + "---|" * (2 if multi else 1) + "---:|" * (len(columns) + n_col)]
     for ds in datasets:
-        group = sorted((t for t in trows if t[0] == ds), key=lambda t: (_order(t[1], order), _natural(t[3])))
-        cells = [[None if t[2][k] is None else f"{100 * t[2][k]:.1f}" for k, _, _ in columns] for t in group]
-        for c, (_, _, higher) in enumerate(columns):  # bold the best shown value (ties: all)
-            shown = [float(row[c]) for row in cells if row[c] is not None]
-            if len(shown) < 2:
-                continue
-            best = max(shown) if higher else min(shown)
-            for row in cells:
-                if row[c] is not None and float(row[c]) == best:
-                    row[c] = f"**{row[c]}**"
-        for j, (t, row) in enumerate(zip(group, cells, strict=True)):
-            lead = ([ds if j == 0 else ""] if multi else []) + [t[1]]
-            lines.append("| " + " | ".join(lead + [c if c is not None else "–" for c in row]) + " |")
-    return "\n".join(lines) + "\n"
+        group = sorted((t for t in trows if t.dataset == ds), key=lambda t: (_order(t.name, order), _natural(t.dir)))
+        marks = [mark_best([None if t.mean[k] is None else 100 * t.mean[k] for t in group],
+                           [None if t.std[k] is None else 100 * t.std[k] for t in group], higher, spread)
+                 for k, _, higher in columns]
+        for j, t in enumerate(group):
+            lead = ([ds if j == 0 else ""] if multi else []) + [t.name] + ([str(t.n)] if n_col else [])
+            cells = [cell(t.mean[k], t.std[k], marks[c][j], spread) for c, (k, _, _) in enumerate(columns)]
+            lines.append("| " + " | ".join(lead + cells) + " |")
+    note = spread_note(trows)
+    return "\n".join(lines) + "\n" + (f"\n{note}\n" if note else "")
 
 
 def _num_shards(row: dict) -> int:
@@ -293,8 +273,9 @@ def _write(path: Path, text: str) -> None:
 def write_tables(sweep_dirs: str | Path | list, out_dir: str | Path | None = None,
                  echo: bool = True) -> dict[str, Path]:
     """Collect the runs of one or several sweep dirs (merged) and write
-    ``table_labeling.md`` and/or ``table_estimation.md`` (whichever metrics exist) into
-    ``out_dir`` (default: the first sweep dir). Returns ``{"labeling"|"estimation": path}``."""
+    ``table_labeling.md``, ``table_estimation.md`` and/or ``table_classes.md`` (whichever
+    metrics exist) into ``out_dir`` (default: the first sweep dir). Returns
+    ``{"labeling"|"estimation"|"classes": path}``."""
     dirs = [sweep_dirs] if isinstance(sweep_dirs, str | Path) else list(sweep_dirs)
     rows = [r for d in dirs for r in collect(d)]
     out = Path(out_dir) if out_dir is not None else Path(dirs[0])
@@ -303,7 +284,9 @@ def write_tables(sweep_dirs: str | Path | list, out_dir: str | Path | None = Non
     if incomplete:
         log.warning("runs missing a stage's metrics (failed or still running): %s", ", ".join(incomplete))
     written, why = {}, []
-    for kind, make in (("labeling", labeling_table), ("estimation", estimation_table)):
+    from experiments.class_table import class_table
+
+    for kind, make in (("labeling", labeling_table), ("estimation", estimation_table), ("classes", class_table)):
         try:
             text = make(rows)
         except NoRunsError as e:

@@ -163,7 +163,9 @@ def _hydra_cfg(*overrides: str):
 def test_table_options_are_sweeps(table: str, params: dict):
     cfg = _hydra_cfg(f"table={table}")
     assert str(cfg.hydra.mode) == "RunMode.MULTIRUN"
-    assert OmegaConf.to_container(cfg.hydra.sweeper.params) == params
+    assert OmegaConf.to_container(cfg.hydra.sweeper.params, resolve=True) == {**params, "seed": "range(0,1)"}
+    three = _hydra_cfg(f"table={table}", "table.seeds=3")  # every row with seeds 0, 1, 2
+    assert OmegaConf.to_container(three.hydra.sweeper.params, resolve=True)["seed"] == "range(0,3)"
     assert list(cfg.stages) == (["label"] if table.startswith("labeling") else ["label", "train", "eval"])
     assert cfg.hydra.callbacks.tables._target_ == "experiments.callbacks.TablesCallback"
 
