@@ -76,8 +76,8 @@ class NoRunsError(ValueError):
 def dataset_name(cfg: dict) -> str:
     ds = cfg.get("dataset") or {}
     name = str(ds.get("name", "?"))
-    if name == "synthetic":
-        return f"synthetic ({ds.get('kind', '?')})"
+    if name in ("synthetic", "synthetic_hard"):
+        return f"{name} ({ds.get('kind', '?')})"
     if name == "folder":
         return f"folder ({Path(str(ds.get('root', '?'))).name})"
     return DATASET_NAMES.get(name, name)

@@ -119,3 +119,9 @@ def test_label_store_key_holds_no_seed(tmp_path: Path):
         del cfg["hydra"]
         roots.add(str(label_store(RunContext(cfg=cfg, out_dir=tmp_path / str(seed))).root))
     assert len(roots) == 1
+
+
+def test_hard_world_is_named_with_its_kind():
+    from experiments.tables import dataset_name
+
+    assert dataset_name({"dataset": {"name": "synthetic_hard", "kind": "urban"}}) == "synthetic_hard (urban)"
