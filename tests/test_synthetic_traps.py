@@ -14,7 +14,7 @@ from trav.datasets.synthetic import SynthParams, generate
 from trav.datasets.synthetic.drive import camera_extrinsic, intrinsics
 from trav.datasets.synthetic.generate import render_frame, sequence_world
 from trav.datasets.synthetic.sensors import render_camera
-from trav.datasets.synthetic.shadows import sun_visibility
+from trav.datasets.synthetic.shadows import sun_map, sun_visibility
 from trav.datasets.synthetic.textures import CLS, ontology
 from trav.datasets.synthetic.traps import TEST_REGIMES, lighting_regime
 from trav.datasets.synthetic.world import World
@@ -84,6 +84,10 @@ def test_camera_pixel_in_a_cast_shadow_is_darker():
             shaded[occ, sh] = float(img[v, u].astype(float).mean())
     assert shaded[True, True] < 0.8 * shaded[False, True]
     assert shaded[False, True] == pytest.approx(shaded[False, False], abs=3)
+    # the sunlight map used to score predictions in and out of shadow agrees, pixel for pixel
+    sun = sun_map(flat_world(True), T, K, (64, 48))
+    assert sun[v, u] < 0.05 and np.nanmax(sun) > 0.95
+    assert np.isnan(sun_map(flat_world(True), T, K, (64, 48), max_range=1.0)).all()  # no hit: NaN
 
 
 def tiny(**kw) -> SynthParams:

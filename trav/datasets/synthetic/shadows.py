@@ -119,3 +119,27 @@ def sun_visibility(world: World, points: np.ndarray, normals: np.ndarray, sun_di
     tan_a = float(np.tan(np.deg2rad(max(sun_radius_deg, 1e-3))))
     k = np.minimum(_heightfield_k(world, o, s, tan_a, max_dist), _primitive_k(world, o, s, tan_a, max_dist))
     return _smooth(k)
+
+
+def sun_map(world: World, T_world_cam: np.ndarray, K: np.ndarray, size: tuple[int, int], *,
+            sun_radius_deg: float = 1.0, max_range: float = 60.0) -> np.ndarray:
+    """(H, W) float32 direct sunlight per camera pixel, in [0, 1]: the share of the sun's disk
+    the surface seen there sees (0 in a cast shadow or on a face turned from the sun), NaN
+    where the ray hits nothing (sky, beyond ``max_range``). The same rays and shading test as
+    ``sensors.render_camera``, for scoring predictions in and out of shadow."""
+    from trav.datasets.synthetic.render import cast
+    from trav.datasets.synthetic.sensors import camera_rays
+
+    W, H = size
+    d = camera_rays(K, size) @ T_world_cam[:3, :3].T
+    hits = cast(world, T_world_cam[:3, 3], d, max_range)
+    out = np.full(len(d), np.nan, np.float32)
+    h = hits.hit
+    n = hits.normal[h].astype(np.float64)
+    n[(n * d[h]).sum(1) > 0] *= -1
+    sun = np.asarray(world.light["sun_dir"], np.float64)
+    vis = np.zeros(int(h.sum()), np.float32)
+    lit = n @ sun > 0
+    vis[lit] = sun_visibility(world, hits.point[h][lit], n[lit], sun, sun_radius_deg=sun_radius_deg)
+    out[h] = vis
+    return out.reshape(H, W)
