@@ -188,6 +188,7 @@ DATASETS.lazy("folder", "trav.datasets.folder:FolderDataset")
 DATASETS.lazy("kitti360", "trav.datasets.kitti360:Kitti360Dataset")
 DATASETS.lazy("rellis", "trav.datasets.rellis:RellisDataset")
 DATASETS.lazy("synthetic", "trav.datasets.synthetic.adapter:SyntheticDataset")
+DATASETS.lazy("synthetic_hard", "trav.datasets.synthetic.adapter:SyntheticHardDataset")
 
 LABELERS.lazy("evaa", "trav.labelers.evaa:EvaaLabeler")
 LABELERS.lazy("footprint", "trav.labelers.footprint:FootprintLabeler")
