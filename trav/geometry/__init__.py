@@ -19,7 +19,7 @@ from trav.geometry.projection import (
     project_points,
 )
 from trav.geometry.sampling import farthest_point_sampling
-from trav.geometry.terrain import geometric_baseline, geometric_score, step_slope, t_geo
+from trav.geometry.terrain import geometric_baseline, geometric_score, step_slope, t_geo, t_geo_unit
 from trav.geometry.transforms import invert_se3, transform_points
 
 __all__ = [
@@ -39,5 +39,6 @@ __all__ = [
     "project_points",
     "step_slope",
     "t_geo",
+    "t_geo_unit",
     "transform_points",
 ]

@@ -122,35 +122,61 @@ def geometric_baseline(values: np.ndarray, in_footprint: np.ndarray, tau: float 
     return float(np.percentile(v, tau)) if len(v) else 0.0
 
 
+def _is_tensor(x) -> bool:
+    return type(x).__module__.startswith("torch")
+
+
 def t_geo(
-    step: np.ndarray,
-    slope: np.ndarray | None,
+    step,
+    slope,
     *,
-    b_step: float,
-    b_slope: float,
+    b_step,
+    b_slope,
     c_step: float,
     c_slope: float,
     w_step: float,
     w_slope: float,
-) -> np.ndarray:
-    """Geometric traversability score per point (paper's equation):
+):
+    """Geometric traversability score (paper's equation), one function for both callers:
     ``T_geo = sum_g w_g * exp(-max(0, g - b_g) / c_g)`` for g in {step, slope}.
 
+    The labeler scores scan points (numpy); the traversability map
+    (:mod:`trav.deploy.mapping`) scores map cells (torch tensors, CPU or CUDA), so the same
+    numbers mean the same thing in both.
+
     Args:
-        step: (N,) metres; slope: (N,) radians (may be ``None`` when ``w_slope == 0``).
-        b_*: baselines (same units), c_*: scales (> 0), w_*: weights.
+        step: (N,) or (H, W) metres; slope: same shape, radians (may be ``None`` when
+            ``w_slope == 0``). Numpy arrays or torch tensors.
+        b_*: baselines (same units; float or 0-d tensor), c_*: scales (> 0), w_*: weights.
     Returns:
-        (N,) float64 in ``[0, w_step + w_slope]``; NaN where a used input is NaN. With
+        float64 numpy array for numpy input, a tensor of the input's dtype and device for
+        tensor input, in ``[0, w_step + w_slope]``; NaN where a used input is NaN. With
         ``w_slope == 0`` the slope term is skipped entirely (its NaNs do not propagate).
     """
-    step = np.asarray(step, dtype=np.float64)
-    out = w_step * np.exp(-np.maximum(0.0, step - b_step) / c_step)
+    if _is_tensor(step):
+        import torch
+
+        exp, relu = torch.exp, torch.relu
+    else:
+        exp, relu = np.exp, (lambda v: np.maximum(0.0, v))
+        step = np.asarray(step, dtype=np.float64)
+        slope = None if slope is None else np.asarray(slope, dtype=np.float64)
+    out = w_step * exp(-relu(step - b_step) / c_step)
     if w_slope != 0:
         if slope is None:
             raise ValueError("t_geo: slope is required when w_slope != 0")
-        slope = np.asarray(slope, dtype=np.float64)
-        out = out + w_slope * np.exp(-np.maximum(0.0, slope - b_slope) / c_slope)
+        out = out + w_slope * exp(-relu(slope - b_slope) / c_slope)
     return out
+
+
+def t_geo_unit(step, slope, *, w_step: float, w_slope: float, **kw):
+    """:func:`t_geo` divided by ``w_step + w_slope``: in [0, 1] whichever terms are used, so
+    thresholds (``tau_pos`` / ``tau_neg``, the map's fusion) mean the same for a step-only
+    setting (KITTI-360 / campus, ``w_slope = 0``) and for step + slope (RELLIS-3D)."""
+    total = float(w_step + w_slope)
+    if total <= 0:
+        raise ValueError("w_step + w_slope must be > 0")
+    return t_geo(step, slope, w_step=w_step, w_slope=w_slope, **kw) / total
 
 
 def geometric_score(

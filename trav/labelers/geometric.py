@@ -50,6 +50,7 @@ def ours_point_scores(
     total = float(w_step + w_slope)
     if total <= 0:
         raise ValueError("w_step + w_slope must be > 0")
+    # same arithmetic as t_geo_unit (the map's caller); geometric_score also returns step/slope
     out["t_geo"] = np.asarray(out["t_geo"]) / total
     return out
 
