@@ -1,0 +1,335 @@
+"""A robot-centric traversability elevation map (paper Sec. IV-E: the network "integrated into
+the elevation mapping framework [Miki et al.], in combination with the geometric
+traversability layer").
+
+A plain Python object, not ROS-bound: ``m = TraversabilityMap(...)``, then per scan
+``m.update(frame, prediction)`` and ``m.layers()``. Everything is vectorised torch, so the same
+code runs on CPU and CUDA (``device=``).
+
+Grid and frames
+---------------
+* World frame ``G`` of the poses (``frame.pose = T_world_lidar``), z up. The grid is
+  axis-aligned with ``G``'s x / y; cell ``(row i, col j)`` covers
+  ``[ox + j r, ox + (j+1) r) x [oy + i r, oy + (i+1) r)`` with ``(ox, oy)`` =
+  :attr:`TraversabilityMap.origin` (lower-left corner) and ``r`` = resolution, so rows grow
+  with world y (flip vertically for an image with north up).
+* The grid is centred on the robot's **base** (``calib.T_base_lidar``, gravity-aligned, origin
+  on the ground) where the calibration gives one, else on the LiDAR. When the robot moves by
+  whole cells the layers are shifted in place (one pre-allocated scratch copy, no new grid);
+  a jump of a whole grid or more clears it and counts a re-centre (:attr:`recentres`).
+
+Per scan (as elevation_mapping_cupy does, with its defaults where it has one)
+---------------------------------------------------------------------------
+1. NaN / inf points, points closer than ``min_range`` to the sensor (the robot's own body)
+   and points above a height ramp over the base (ceilings, tree crowns) are dropped.
+2. Each point's height variance is ``noise_factor * d^2`` (``d``: range from the sensor);
+   the scan's points in a cell are merged by inverse-variance weighting, and the result is
+   fused into the cell with a 1-D Kalman update. A measurement further than
+   ``mahalanobis_thresh`` standard deviations from the cell only raises its variance by
+   ``outlier_variance`` (moving objects and outliers fade instead of smearing the surface).
+3. Geometric layer from the map itself: step (max - min elevation) and slope (least-squares
+   plane over the observed cells) in a ``geo_window`` square around each cell, scored with the
+   labeler's own ``T_geo`` (:func:`trav.geometry.terrain.t_geo_unit`, same ``c_*``, ``w_*``,
+   baselines = the ``tau``-th percentile over the cells under the robot's footprint).
+4. Semantic layer: per-cell running mean of the network's per-point probabilities.
+5. Fused: ``w_geo * geo + (1 - w_geo) * sem`` where both exist, each alone where only one
+   does (elevation_mapping_cupy's TravFusion: a weighted mean of the two).
+
+Simplifications, said plainly: one height per cell (no multi-level / overhang handling beyond
+the height ramp), no visibility clean-up of cells seen through, no drift compensation.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+from trav.data import check_rigid
+from trav.geometry.terrain import t_geo_unit
+
+#: The layers :meth:`TraversabilityMap.layers` returns, each (n, n) float32.
+LAYERS = ("elevation", "variance", "geo_trav", "sem_trav", "trav", "observed_count")
+
+# channels of the shifted state: Kalman mean / variance, semantic sum / count, scans seen
+_ELEV, _VAR, _SEM_SUM, _SEM_CNT, _COUNT = range(5)
+
+
+def _window_max(x: torch.Tensor, k: int) -> torch.Tensor:
+    """(n, n) -> (n, n): max over the k x k window centred on each cell (-inf outside), as two
+    separable passes of shifted slices (a k x k max_pool2d is ~20x slower on one CPU core)."""
+    n, p = x.shape[0], k // 2
+    xp = F.pad(x[None], (p, p, p, p), value=float("-inf"))[0]
+    rows = xp[:, 0:n].clone()
+    for d in range(1, k):
+        torch.maximum(rows, xp[:, d : d + n], out=rows)
+    out = rows[0:n].clone()
+    for d in range(1, k):
+        torch.maximum(out, rows[d : d + n], out=out)
+    return out
+
+
+def _window_moments(v: torch.Tensor, e: torch.Tensor, k: int) -> torch.Tensor:
+    """Sums over the k x k window centred on each cell, in window-local cell offsets
+    ``(dx, dy)`` (so float32 stays exact): returns nine (n, n) tensors
+    ``sum v, v dx, v dy, e, v dx^2, v dx dy, v dy^2, e dx, e dy`` for a validity mask ``v``
+    and heights ``e`` (0 where not valid). Separable: a row pass then a column pass."""
+    n, p = v.shape[0], k // 2
+    f = F.pad(torch.stack([v, e]), (p, p, p, p))  # (2, n+2p, n+2p)
+    # row pass: r1 = sum (v, e), rx = sum dx (v, e), rxx = sum dx^2 v   (in-place adds, no temps)
+    r1 = torch.zeros(2, n + 2 * p, n, device=v.device, dtype=v.dtype)
+    rx, rxx = torch.zeros_like(r1), torch.zeros_like(r1[0])
+    for d in range(-p, p + 1):
+        sl = f[:, :, d + p : d + p + n]
+        r1.add_(sl)
+        if d:
+            rx.add_(sl, alpha=d)
+            rxx.add_(sl[0], alpha=d * d)
+    rows = torch.cat([r1[:1], rx[:1], rxx[None], r1[1:], rx[1:]])  # v, v dx, v dx^2, e, e dx
+    c1 = torch.zeros(5, n, n, device=v.device, dtype=v.dtype)  # column weight 1
+    cy = torch.zeros(3, n, n, device=v.device, dtype=v.dtype)  # weight dy on v, v dx, e
+    cyy = torch.zeros(n, n, device=v.device, dtype=v.dtype)  # weight dy^2 on v
+    sel = rows[[0, 1, 3]]
+    for d in range(-p, p + 1):
+        c1.add_(rows[:, d + p : d + p + n])
+        if d:
+            cy.add_(sel[:, d + p : d + p + n], alpha=d)
+            cyy.add_(rows[0, d + p : d + p + n], alpha=d * d)
+    return (c1[0], c1[1], cy[0], c1[3], c1[2], cy[1], cyy, c1[4], cy[2])
+
+
+class TraversabilityMap:
+    """Robot-centric 2.5D traversability grid (see the module docstring for the method).
+
+    Args:
+        size: side of the square grid (m). resolution: cell side (m).
+        device: torch device of the layers (``"cpu"``, ``"cuda"``).
+        noise_factor: per-point height variance = this * range^2 (m^2 / m^2).
+        mahalanobis_thresh: gate of the Kalman update (standard deviations).
+        outlier_variance: added to a cell's variance by a gated-out measurement (m^2).
+        min_range: points closer to the sensor are dropped (m).
+        max_height, ramp_slope, ramp_start: a point is dropped when its height above the
+            base exceeds ``max_height + ramp_slope * max(0, horizontal distance - ramp_start)``.
+        geo_window: side of the step / slope window (m; rounded to an odd number of cells).
+        min_window_cells: fewer observed cells in the window give no geometric value.
+        c_step, c_slope, w_step, w_slope, tau: the labeler's ``T_geo`` parameters.
+        footprint_radius: radius (m) of the cells under the robot whose step / slope give
+            the baselines ``b_g``; ``baseline="zero"`` uses ``b_g = 0`` instead.
+        w_geo: weight of the geometric layer in the fused layer.
+    """
+
+    def __init__(self, *, size: float = 30.0, resolution: float = 0.1, device: str | torch.device = "cpu",
+                 noise_factor: float = 0.05, mahalanobis_thresh: float = 2.0, outlier_variance: float = 0.01,
+                 min_range: float = 0.5, max_height: float = 1.5, ramp_slope: float = 0.3,
+                 ramp_start: float = 1.0, geo_window: float = 1.0, min_window_cells: int = 4,
+                 c_step: float = 0.1, c_slope: float = 0.15, w_step: float = 0.5, w_slope: float = 0.5,
+                 tau: float = 80.0, footprint_radius: float = 0.5, baseline: str = "footprint",
+                 w_geo: float = 0.5):
+        if resolution <= 0 or size < 3 * resolution:
+            raise ValueError(f"map: need resolution > 0 and size >= 3 cells, got size={size}, resolution={resolution}")
+        if baseline not in ("footprint", "zero"):
+            raise ValueError(f"map.baseline must be 'footprint' or 'zero', got {baseline!r}")
+        if not 0.0 <= w_geo <= 1.0:
+            raise ValueError(f"map.w_geo must be in [0, 1], got {w_geo}")
+        self.resolution = float(resolution)
+        self.n = int(round(size / resolution))
+        self.device = torch.device(device)
+        self.noise_factor, self.gate, self.outlier_variance = float(noise_factor), float(mahalanobis_thresh), float(outlier_variance)
+        self.min_range, self.max_height = float(min_range), float(max_height)
+        self.ramp_slope, self.ramp_start = float(ramp_slope), float(ramp_start)
+        self.k = max(3, int(round(geo_window / resolution)) | 1)
+        self.min_window_cells = int(min_window_cells)
+        self.score = dict(c_step=float(c_step), c_slope=float(c_slope), w_step=float(w_step), w_slope=float(w_slope))
+        self.tau, self.baseline, self.w_geo = float(tau), baseline, float(w_geo)
+        n = self.n
+        self._state = torch.zeros(5, n, n, device=self.device)
+        self._scratch = torch.empty_like(self._state)
+        self._acc = torch.zeros(4, n * n + 1, device=self.device)  # per-scan bins + a "dropped" bin
+        self._geo = torch.full((n, n), float("nan"), device=self.device)
+        rr = self.resolution * (torch.arange(n, device=self.device) - n // 2)
+        d2 = rr[:, None] ** 2 + rr[None, :] ** 2
+        self._footprint = d2 <= max(float(footprint_radius), self.resolution) ** 2
+        self._ix0: int | None = None  # global cell index of column 0 / row 0
+        self._iy0: int | None = None
+        self.base_z = 0.0
+        self.recentres = 0
+        self.updates = 0
+        self.b_step = self.b_slope = 0.0
+
+    # ---- grid placement ----------------------------------------------------------------------
+
+    @property
+    def origin(self) -> tuple[float, float]:
+        """World ``(x, y)`` of the grid's lower-left corner (cell (0, 0)'s corner), metres."""
+        if self._ix0 is None:
+            return (0.0, 0.0)
+        return (self._ix0 * self.resolution, self._iy0 * self.resolution)
+
+    def _move_to(self, x: float, y: float) -> None:
+        ix0 = math.floor(x / self.resolution) - self.n // 2
+        iy0 = math.floor(y / self.resolution) - self.n // 2
+        if self._ix0 is None:
+            self._ix0, self._iy0 = ix0, iy0
+            return
+        dx, dy = ix0 - self._ix0, iy0 - self._iy0
+        self._ix0, self._iy0 = ix0, iy0
+        if dx == 0 and dy == 0:
+            return
+        n = self.n
+        if abs(dx) >= n or abs(dy) >= n:  # nothing of the old grid overlaps the new one
+            self._state.zero_()
+            self._geo.fill_(float("nan"))
+            self.recentres += 1
+            return
+        self._scratch.copy_(self._state)
+        self._state.zero_()
+        # new cell (i, j) is old cell (i + dy, j + dx)
+        self._state[:, max(0, -dy) : n - max(0, dy), max(0, -dx) : n - max(0, dx)] = \
+            self._scratch[:, max(0, dy) : n - max(0, -dy), max(0, dx) : n - max(0, -dx)]
+
+    # ---- the update ---------------------------------------------------------------------------
+
+    def update(self, frame, prediction=None) -> None:
+        """Fuse one :class:`~trav.data.Frame` (its raw scan, ``pose`` and calib) and optionally
+        its :class:`~trav.deploy.prediction.Prediction` (``point_prob`` aligned with
+        ``frame.points``). A frame without a pose raises ``ValueError``."""
+        if frame.pose is None:
+            raise ValueError(f"frame {frame.key} has no pose: the map needs T_world_lidar (poses.txt)")
+        prob = None if prediction is None else prediction.point_prob
+        self.update_points(frame.points, frame.pose, prob, T_base_lidar=frame.calib.T_base_lidar,
+                           lidar_height=frame.calib.lidar_height)
+
+    def update_points(self, points, T_world_lidar: np.ndarray, point_prob=None, *,
+                      T_base_lidar: np.ndarray | None = None, lidar_height: float | None = None) -> None:
+        """Fuse one scan.
+
+        Args:
+            points: (N, 3+) LiDAR-frame points (numpy or tensor; NaN rows allowed, dropped).
+            T_world_lidar: (4, 4) float64 pose of the scan.
+            point_prob: optional (N,) traversability probability per point, NaN where unknown.
+            T_base_lidar: optional (4, 4) LiDAR -> gravity-aligned base (grid centre, height
+                filter). Without it the base is the LiDAR moved down by ``lidar_height``.
+        """
+        T = np.asarray(T_world_lidar, dtype=np.float64)
+        check_rigid(T, "T_world_lidar (frame pose)")
+        if T_base_lidar is not None:
+            T_wb = T @ np.linalg.inv(np.asarray(T_base_lidar, dtype=np.float64))
+            base = T_wb[:3, 3]
+        else:
+            base = T[:3, 3] - np.array([0.0, 0.0, float(lidar_height or 0.0)])
+        self._move_to(float(base[0]), float(base[1]))
+        ox, oy = self.origin
+        dev = self.device
+        p = torch.as_tensor(np.asarray(points)[:, :3] if not torch.is_tensor(points) else points[:, :3],
+                            dtype=torch.float32, device=dev)
+        R = torch.as_tensor(T[:3, :3], dtype=torch.float32, device=dev)
+        # translate in float64 on the host so world coordinates far from 0 keep cm precision
+        t = torch.as_tensor(T[:3, 3] - np.array([ox, oy, 0.0]), dtype=torch.float32, device=dev)
+        rng2 = (p * p).sum(1)
+        w = torch.addmm(t, p, R.T)  # (N, 3): x, y from the grid origin, z world
+        bx, by = float(base[0] - ox), float(base[1] - oy)
+        self.base_z = float(base[2])
+        ceiling = self.max_height + self.ramp_slope * torch.relu(
+            torch.hypot(w[:, 0] - bx, w[:, 1] - by) - self.ramp_start)
+        ij = torch.floor(w[:, :2] * (1.0 / self.resolution))
+        n = self.n
+        keep = ((rng2 >= self.min_range ** 2) & (w[:, 2] - self.base_z <= ceiling)
+                & (ij >= 0).all(1) & (ij < n).all(1))  # NaN rows fail every comparison
+        # every point goes to a bin; dropped ones to the extra bin n*n (no boolean gathers)
+        lin = torch.where(keep, ij[:, 1] * n + ij[:, 0], float(n * n)).long()
+        inv_v = torch.where(keep, 1.0 / (self.noise_factor * rng2.clamp_min(self.min_range ** 2)), 0.0)
+        acc = self._acc
+        acc.zero_()
+        acc[0].index_add_(0, lin, inv_v)
+        acc[1].index_add_(0, lin, inv_v * torch.where(keep, w[:, 2], 0.0))
+        W, Z = acc[0, : n * n].view(n, n), acc[1, : n * n].view(n, n)
+        hit = W > 0
+        Wc = torch.where(hit, W, 1.0)
+        z_m, v_m = Z / Wc, 1.0 / Wc
+
+        st = self._state
+        h, v, seen = st[_ELEV], st[_VAR], st[_COUNT] > 0
+        fuse = seen & ((z_m - h).abs() <= self.gate * torch.sqrt(v + v_m))
+        new_h = torch.where(fuse, (h * v_m + z_m * v) / (v + v_m).clamp_min(1e-12), torch.where(seen, h, z_m))
+        new_v = torch.where(fuse, v * v_m / (v + v_m).clamp_min(1e-12),
+                            torch.where(seen, v + self.outlier_variance, v_m))
+        st[_ELEV] = torch.where(hit, new_h, h)
+        st[_VAR] = torch.where(hit, new_v, v)
+        st[_COUNT] += hit.float()
+        if point_prob is not None:
+            pp = torch.as_tensor(np.asarray(point_prob) if not torch.is_tensor(point_prob) else point_prob,
+                                 dtype=torch.float32, device=dev)
+            if pp.shape[0] != p.shape[0]:
+                raise ValueError(f"point_prob has {pp.shape[0]} rows but the scan {p.shape[0]}: "
+                                 "Prediction.point_prob must be aligned with frame.points")
+            ok = keep & torch.isfinite(pp)
+            acc[2].index_add_(0, lin, torch.where(ok, pp, 0.0))
+            acc[3].index_add_(0, lin, ok.float())
+            st[_SEM_SUM] += acc[2, : n * n].view(n, n)
+            st[_SEM_CNT] += acc[3, : n * n].view(n, n)
+        self._update_geometric()
+        self.updates += 1
+
+    def _update_geometric(self) -> None:
+        """Step / slope in a k x k window over the observed cells, scored with ``T_geo``."""
+        st = self._state
+        valid = st[_COUNT] > 0
+        vf = valid.float()
+        E = torch.where(valid, st[_ELEV] - self.base_z, torch.zeros_like(vf))  # heights near 0: precise sums
+        k, r = self.k, self.resolution
+        zmax = _window_max(torch.where(valid, E, float("-inf")), k)
+        zmin = -_window_max(torch.where(valid, -E, float("-inf")), k)
+        S = _window_moments(vf, E, k)
+        cnt = S[0].clamp_min(1.0)
+        mx, my, mz = S[1] / cnt, S[2] / cnt, S[3] / cnt
+        cxx, cxy, cyy = S[4] / cnt - mx * mx, S[5] / cnt - mx * my, S[6] / cnt - my * my
+        cxz, cyz = (S[7] / cnt - mx * mz) / r, (S[8] / cnt - my * mz) / r  # offsets in cells -> slope per metre
+        det = cxx * cyy - cxy * cxy
+        ok = valid & (S[0] >= self.min_window_cells) & (det > 1e-2)  # not collinear (det in cells^4)
+        det = torch.where(ok, det, torch.ones_like(det))
+        a = (cxz * cyy - cyz * cxy) / det
+        b = (cyz * cxx - cxz * cxy) / det
+        nan = torch.tensor(float("nan"), device=self.device)
+        slope = torch.where(ok, torch.atan(torch.hypot(a, b)), nan)
+        step = torch.where(ok, zmax - zmin, nan)
+        b_step = b_slope = 0.0
+        if self.baseline == "footprint":
+            under = self._footprint & ok
+            if bool(under.any()):
+                q = torch.tensor(self.tau / 100.0, device=self.device)
+                b_step = float(torch.quantile(step[under], q))
+                b_slope = float(torch.quantile(slope[under], q))
+        self.b_step, self.b_slope = b_step, b_slope
+        self._geo = t_geo_unit(step, slope, b_step=b_step, b_slope=b_slope, **self.score)
+
+    # ---- reading ------------------------------------------------------------------------------
+
+    def layers(self) -> dict[str, np.ndarray]:
+        """All layers as (n, n) float32 numpy arrays (rows = world y, columns = world x, see the
+        module docstring), NaN where unknown; ``observed_count`` counts the scans that hit
+        each cell. Also ``origin`` ((2,) float64, lower-left corner) and ``resolution``."""
+        t = self.tensors()
+        out = {k: v.detach().cpu().numpy().astype(np.float32) for k, v in t.items()}
+        out["origin"] = np.asarray(self.origin, dtype=np.float64)
+        out["resolution"] = np.float64(self.resolution)
+        return out
+
+    def tensors(self) -> dict[str, torch.Tensor]:
+        """The :data:`LAYERS` as (n, n) tensors on the map's device (no host copy)."""
+        st = self._state
+        nan = torch.tensor(float("nan"), device=self.device)
+        seen = st[_COUNT] > 0
+        sem = torch.where(st[_SEM_CNT] > 0, st[_SEM_SUM] / st[_SEM_CNT].clamp_min(1.0), nan)
+        geo = self._geo
+        g_ok, s_ok = torch.isfinite(geo), torch.isfinite(sem)
+        trav = torch.where(g_ok & s_ok, self.w_geo * geo + (1.0 - self.w_geo) * sem, torch.where(g_ok, geo, sem))
+        return {"elevation": torch.where(seen, st[_ELEV], nan), "variance": torch.where(seen, st[_VAR], nan),
+                "geo_trav": geo, "sem_trav": sem, "trav": trav, "observed_count": st[_COUNT].clone()}
+
+    def cell_centres(self) -> tuple[np.ndarray, np.ndarray]:
+        """(n, n) float64 world x and y of every cell centre (row i, column j)."""
+        ox, oy = self.origin
+        c = (np.arange(self.n) + 0.5) * self.resolution
+        return np.meshgrid(ox + c, oy + c)
