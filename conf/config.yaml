@@ -18,7 +18,7 @@ defaults:
   - table: null
   - override hydra/help: trav
 
-# Stages run in this order: inspect | label | train | eval (the default is the paper's
+# Stages run in this order: inspect | label | train | eval | map (the default is the paper's
 # pipeline: label the training split, train on the labels, evaluate on the test split's GT).
 stages: [label, train, eval]
 
@@ -54,6 +54,36 @@ eval:
   figures: 4               # prediction-beside-GT pictures (paper Fig. 5 style)
   bins: 1000               # threshold resolution of the best-F1 search
   per_class: true          # eval_classes.md: per-class traversable share, where frames have class images
+
+map:                       # stages=[map]: traversability elevation map along each drive (trav/deploy/mapping.py)
+  split: test              # which split's sequences to map (needs poses; frames without one are skipped)
+  predictions: null        # folder of <seq>/<frame_id>.png from stages=[predict] (null: <run>/predictions)
+  checkpoint: null         # where a PNG is missing the predictor runs: this, else predict.checkpoint, else <run>/checkpoints/last.ckpt
+  semantic: true           # false: geometric layer only (no network)
+  device: auto             # the map's torch device (auto: cuda if available)
+  threshold: 0.5           # traversable at fused value >= this (costmap free / occupied, map/iou)
+  occlusion: true          # z-buffer the scan when sampling a prediction PNG at each point's pixel
+  score: true              # synthetic world: score against the BEV ground truth (map/iou ...)
+  grid:                    # TraversabilityMap's arguments
+    size: 30.0             # m: side of the robot-centric square grid (issue 10: 30 m x 30 m)
+    resolution: 0.1        # m per cell (issue 10: 0.1 m)
+    noise_factor: 0.05     # point height variance = this * range^2 (elevation_mapping_cupy sensor_noise_factor)
+    mahalanobis_thresh: 2.0  # Kalman gate in standard deviations (elevation_mapping_cupy mahalanobis_thresh)
+    outlier_variance: 0.01   # m^2 added to a cell by a gated-out measurement (elevation_mapping_cupy outlier_variance)
+    min_range: 0.5         # m: closer points are the robot itself (elevation_mapping_cupy min_valid_distance)
+    max_height: 1.5        # m above the base: higher points (crowns, ceilings) are dropped ...
+    ramp_slope: 0.3        # ... plus this per metre beyond ramp_start (elevation_mapping_cupy ramped_height_range_a)
+    ramp_start: 1.0        # m (elevation_mapping_cupy ramped_height_range_b)
+    geo_window: 1.0        # m: step/slope window, robot-sized (2 x dataset.footprint.radius r)
+    min_window_cells: 4    # fewer observed cells in the window: no geometric value
+    c_step: ${oc.select:dataset.labeling.c_step,0.1}     # c_step: the labeler's (paper Sec. IV-C, per dataset)
+    c_slope: ${oc.select:dataset.labeling.c_slope,0.15}  # c_slope
+    w_step: ${oc.select:dataset.labeling.w_step,0.5}     # w_step
+    w_slope: ${oc.select:dataset.labeling.w_slope,0.5}   # w_slope
+    tau: ${oc.select:labeler.tau,80}                     # tau: percentile of step/slope under the robot = baseline b_g
+    footprint_radius: ${oc.select:dataset.footprint.radius,0.5}  # r: the cells under the robot that give b_g
+    baseline: footprint    # footprint (the labeler's b_g) | zero
+    w_geo: 0.5             # fused = w_geo * geo + (1 - w_geo) * semantic (TravFusion-style weighted mean; our choice)
 
 inspect:
   split: all          # which split's frames to show

@@ -4,6 +4,7 @@ A stage is ``fn(ctx: RunContext) -> dict[str, float]`` returning flat metrics
 (``"<stage>/<name>"``). Stages land with their issues; only real ones are listed here.
 """
 
+from trav.stages.build_map import run_map
 from trav.stages.context import RunContext
 from trav.stages.evaluate import run_eval
 from trav.stages.inspect import run_inspect
@@ -15,6 +16,7 @@ STAGES = {
     "label": run_label,
     "train": run_train,
     "eval": run_eval,
+    "map": run_map,
 }
 
 __all__ = ["STAGES", "RunContext"]

@@ -1,0 +1,96 @@
+"""Benchmark of one traversability-map update (``trav.deploy.mapping``) per scan.
+
+Run: ``python bench/map_update.py [--repeats 30] [--device cpu|cuda]``. Default grid
+(``conf/config.yaml`` ``map.grid``: 30 m x 30 m at 0.1 m), an Ouster-like 64 x 2048 scan
+(``bench/geometry.py``'s synthetic scene, 1 % NaN no-returns) with a per-point probability, the
+robot driving 0.15 m per scan (1.5 m/s at 10 Hz, so the grid shifts most scans), one CPU
+thread. Prints a markdown table of median / p90 times. Not a test: nothing is asserted.
+
+:func:`bench_map_update` returns the rows, for ``bench/deploy.py`` to join.
+"""
+
+import os
+
+for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMEXPR_NUM_THREADS"):
+    os.environ[_v] = "1"
+
+import argparse  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+import torch  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from geometry import ouster_scan  # noqa: E402
+
+from trav.deploy.mapping import TraversabilityMap  # noqa: E402
+
+# conf/config.yaml map.grid (the offroad dataset's labeling values)
+DEFAULT_GRID = dict(size=30.0, resolution=0.1)
+
+
+def _sync(device: str) -> None:
+    if device.startswith("cuda"):
+        torch.cuda.synchronize()
+
+
+def bench_map_update(repeats: int = 30, device: str = "cpu", rows: int = 64, cols: int = 2048,
+                     warmup: int = 3) -> list[dict]:
+    """Time ``update_points`` (the whole per-scan update incl. the geometric layer) and its
+    parts. Returns rows ``{"what", "median_ms", "p90_ms", "device", "points"}``."""
+    torch.set_num_threads(1)
+    rng = np.random.default_rng(0)
+    pts = ouster_scan(rows, cols)
+    pts = np.concatenate([pts, rng.uniform(0, 1, (len(pts), 1))], 1).astype(np.float32)
+    pts[rng.random(len(pts)) < 0.01] = np.nan
+    prob = rng.uniform(0, 1, len(pts)).astype(np.float32)
+    m = TraversabilityMap(**DEFAULT_GRID, device=device)
+    T = np.eye(4)
+    T[2, 3] = 1.0
+    full, geo, layers = [], [], []
+    for k in range(warmup + repeats):
+        T[0, 3] += 0.15
+        _sync(device)
+        t0 = time.perf_counter()
+        m.update_points(pts, T, prob, lidar_height=1.0)
+        _sync(device)
+        t1 = time.perf_counter()
+        m._update_geometric()
+        _sync(device)
+        t2 = time.perf_counter()
+        m.layers()
+        t3 = time.perf_counter()
+        if k >= warmup:
+            full.append(t1 - t0)
+            geo.append(t2 - t1)
+            layers.append(t3 - t2)
+
+    def row(what, ts):
+        ts = 1e3 * np.asarray(ts)
+        return {"what": what, "median_ms": float(np.median(ts)), "p90_ms": float(np.percentile(ts, 90)),
+                "device": device, "points": len(pts)}
+
+    return [row("map update (per scan, all layers)", full), row("  of which: geometric layer", geo),
+            row("layers() to numpy (not per scan)", layers)]
+
+
+def format_rows(rows: list[dict]) -> str:
+    n = m = rows[0]["points"]
+    head = f"Map update, {DEFAULT_GRID['size']:.0f} m x {DEFAULT_GRID['size']:.0f} m at {DEFAULT_GRID['resolution']} m, {n} points ({m // 2048}x2048), {rows[0]['device']}, 1 thread"
+    lines = [head, "", "| step | median (ms) | p90 (ms) |", "|---|---:|---:|"]
+    lines += [f"| {r['what']} | {r['median_ms']:.2f} | {r['p90_ms']:.2f} |" for r in rows]
+    return "\n".join(lines)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=30)
+    ap.add_argument("--device", default="cpu")
+    args = ap.parse_args()
+    print(format_rows(bench_map_update(args.repeats, args.device)))
+
+
+if __name__ == "__main__":
+    main()

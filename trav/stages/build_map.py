@@ -1,0 +1,256 @@
+"""``stages=[map]``: the traversability elevation map along each drive (paper Sec. IV-E).
+
+Per sequence of ``map.split`` (or ``dataset.sequences``), frame by frame: the network's
+per-pixel probability (``predictions/<seq>/<frame_id>.png`` of the ``predict`` stage, from
+this run or ``map.predictions=DIR``; where there is none, the predictor runs on the frame
+itself) is sampled at each scan point's pixel and fused, with the scan, into a
+:class:`~trav.deploy.mapping.TraversabilityMap` that moves with the pose. Frames without a
+pose are skipped and counted. What the robot-centric grid holds is pasted into a
+world-fixed mosaic of the whole drive, which is written as
+
+* ``map/<seq>/layers.npz``: every layer, ``origin`` (lower-left corner, world x, y),
+  ``resolution`` and the driven ``trajectory`` (F, 2);
+* ``map/<seq>/costmap.pgm`` + ``costmap.yaml`` (ROS map_server format, :mod:`trav.deploy.costmap`);
+* ``figures/map_<seq>.png``: top-down layers with the trajectory (the paper's Fig. 7 bottom row).
+
+On the synthetic world (whose scenes know the truth everywhere) the observed cells are scored
+against a BEV ground truth (:mod:`trav.datasets.synthetic.bev_gt`): ``map/iou``, ``map/fpr``,
+``map/fnr`` of the fused layer, ``map/geo_iou`` / ``map/sem_iou`` of each layer alone, each on
+the cells where it has a value, and ``map/common_{iou,geo_iou,sem_iou}`` on the cells where
+both layers have one (the like-for-like comparison).
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from pathlib import Path
+
+import numpy as np
+from omegaconf import OmegaConf
+from tqdm import tqdm
+
+from trav.deploy.mapping import LAYERS, TraversabilityMap
+from trav.deploy.prediction import Prediction
+from trav.metrics import LabelMetricsAccumulator
+from trav.stages.context import RunContext
+
+log = logging.getLogger("trav.map")
+
+
+def prediction_from_png(path: Path, frame, threshold: float = 0.5, occlusion: bool = True) -> Prediction:
+    """A :class:`Prediction` from a ``predict``-stage PNG (uint8 = round(probability x 255) at the
+    camera's resolution): per point, the probability at its projected pixel (NaN where the
+    point does not project into the image or is hidden, :func:`trav.geometry.project_points`)."""
+    from trav.geometry import pixel_lookup, project_points
+    from trav.io import read_mask
+
+    img = read_mask(path)
+    W, H = frame.calib.image_size
+    if img.shape != (H, W):
+        raise ValueError(f"{path}: prediction is {img.shape[1]}x{img.shape[0]} but the camera is {W}x{H}; "
+                         "rerun stages=[predict] for this dataset or point map.predictions= at its own predictions")
+    prob = img.astype(np.float32) / 255.0
+    proj = project_points(frame.points, frame.calib, occlusion=occlusion)
+    point_prob = np.full(len(frame.points), np.nan, np.float32)
+    point_prob[proj.valid] = pixel_lookup(prob, proj.uv[proj.valid])
+    return Prediction(prob, point_prob, threshold, int(proj.valid.sum()))
+
+
+class _Predictions:
+    """PNG predictions where they exist, else the predictor (loaded on first need)."""
+
+    def __init__(self, ctx: RunContext):
+        mcfg = ctx.cfg.map
+        self.ctx = ctx
+        self.dir = Path(mcfg.predictions) if mcfg.get("predictions") else ctx.out_dir / "predictions"
+        self.threshold = float(mcfg.threshold)
+        self.occlusion = bool(mcfg.occlusion)
+        self.semantic = bool(mcfg.semantic)
+        self.predictor = None
+        self.from_png = self.from_network = 0
+
+    def _load_predictor(self, why: Path):
+        ctx = self.ctx
+        ckpt = ctx.cfg.map.get("checkpoint") or OmegaConf.select(ctx.cfg, "predict.checkpoint")
+        path = Path(ckpt) if ckpt else ctx.out_dir / "checkpoints" / "last.ckpt"
+        if not path.is_file():
+            raise FileNotFoundError(
+                f"{why}: no prediction there and no checkpoint at {path} to make one; run stages=[predict,map], "
+                "set map.predictions=DIR or map.checkpoint=PATH, or map.semantic=false for a geometric map only")
+        from trav.deploy.predictor import Predictor
+
+        return Predictor.from_checkpoint(path, device=_device(ctx.cfg.map.device))
+
+    def __call__(self, frame) -> Prediction | None:
+        if not self.semantic:
+            return None
+        png = self.dir / frame.sequence / f"{frame.frame_id}.png"
+        if png.is_file():
+            self.from_png += 1
+            return prediction_from_png(png, frame, self.threshold, self.occlusion)
+        if self.predictor is None:
+            self.predictor = self._load_predictor(png)
+        self.from_network += 1
+        return self.predictor(frame.image, frame.points, frame.calib)
+
+
+def _device(name: str) -> str:
+    if name == "auto":
+        import torch
+
+        return "cuda" if torch.cuda.is_available() else "cpu"
+    return str(name)
+
+
+class Mosaic:
+    """A world-fixed canvas of the whole drive at the map's resolution, aligned on the same
+    global cells; :meth:`paste` copies the robot-centric grid's observed cells into it."""
+
+    def __init__(self, tmap: TraversabilityMap, xy: np.ndarray):
+        r, half = tmap.resolution, tmap.n // 2 + 1
+        lo = np.floor(xy.min(0) / r).astype(np.int64) - half
+        hi = np.floor(xy.max(0) / r).astype(np.int64) + half + 1
+        self.ix0, self.iy0 = int(lo[0]), int(lo[1])
+        shape = (int(hi[1] - lo[1]), int(hi[0] - lo[0]))
+        self.resolution = r
+        self.layers = {k: np.zeros(shape, np.float32) if k == "observed_count" else np.full(shape, np.nan, np.float32)
+                       for k in LAYERS}
+
+    def paste(self, tmap: TraversabilityMap) -> None:
+        L = tmap.layers()
+        j0 = round(float(L["origin"][0]) / self.resolution) - self.ix0
+        i0 = round(float(L["origin"][1]) / self.resolution) - self.iy0
+        n = tmap.n
+        H, W = self.layers["trav"].shape
+        a0, a1, b0, b1 = max(i0, 0), min(i0 + n, H), max(j0, 0), min(j0 + n, W)
+        if a0 >= a1 or b0 >= b1:
+            return
+        src = (slice(a0 - i0, a1 - i0), slice(b0 - j0, b1 - j0))
+        seen = L["observed_count"][src] > 0
+        for k in LAYERS:
+            self.layers[k][a0:a1, b0:b1][seen] = L[k][src][seen]
+
+    @property
+    def origin(self) -> tuple[float, float]:
+        return (self.ix0 * self.resolution, self.iy0 * self.resolution)
+
+
+def _base_xy(seq) -> np.ndarray:
+    """(F, 2) world x, y of the robot's base (grid centre) at each frame with a valid pose."""
+    T = seq.poses[seq.pose_valid]
+    if seq.calib.T_base_lidar is not None:
+        T = T @ np.linalg.inv(seq.calib.T_base_lidar)
+    return T[:, :2, 3]
+
+
+def map_kwargs(ctx: RunContext) -> dict:
+    grid = OmegaConf.to_container(ctx.cfg.map.grid, resolve=True)
+    return {**grid, "device": _device(ctx.cfg.map.device)}
+
+
+def score(layers: dict[str, np.ndarray], gt: np.ndarray, threshold: float, accs: dict) -> None:
+    """Add a sequence's observed cells to the per-layer confusion accumulators."""
+    seen = layers["observed_count"] > 0
+    geo, sem = np.isfinite(layers["geo_trav"]), np.isfinite(layers["sem_trav"])
+    for name, key, where in (("iou", "trav", seen), ("geo_iou", "geo_trav", seen), ("sem_iou", "sem_trav", seen),
+                             ("common_iou", "trav", geo & sem), ("common_geo_iou", "geo_trav", geo & sem),
+                             ("common_sem_iou", "sem_trav", geo & sem)):
+        v = layers[key]
+        ok = where & np.isfinite(v)
+        accs[name].update(np.where(ok, (v >= threshold).astype(np.uint8), 0), np.where(ok, gt, 255))
+
+
+def map_figure(layers: dict, origin, resolution: float, traj: np.ndarray, path: Path, title: str,
+               gt: np.ndarray | None = None) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from trav.viz import save_figure
+
+    H, W = layers["trav"].shape
+    ext = (origin[0], origin[0] + W * resolution, origin[1], origin[1] + H * resolution)
+    panels = [("elevation (m)", layers["elevation"], "terrain", None), ("geometric traversability", layers["geo_trav"], "RdYlGn", (0, 1)),
+              ("semantic traversability (network)", layers["sem_trav"], "RdYlGn", (0, 1)),
+              ("fused traversability", layers["trav"], "RdYlGn", (0, 1))]
+    if gt is not None:
+        panels.append(("BEV ground truth", np.where(gt == 255, np.nan, gt.astype(np.float32)), "RdYlGn", (0, 1)))
+    fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels), 4.6), squeeze=False)
+    for ax, (name, img, cmap, lim) in zip(axes[0], panels, strict=True):
+        cm = plt.get_cmap(cmap).copy()
+        cm.set_bad("0.85")  # unknown: light grey
+        kw = {"vmin": lim[0], "vmax": lim[1]} if lim else {}
+        im = ax.imshow(np.ma.masked_invalid(img), origin="lower", extent=ext, cmap=cm, interpolation="nearest", **kw)
+        if len(traj):
+            ax.plot(traj[:, 0], traj[:, 1], "-", color="royalblue", lw=1.6)
+            ax.plot(traj[-1, 0], traj[-1, 1], "o", color="royalblue", ms=4)
+        ax.set_title(name, fontsize=9)
+        ax.set_xlabel("world x (m)")
+        ax.set_aspect("equal")
+        fig.colorbar(im, ax=ax, fraction=0.046)
+    axes[0][0].set_ylabel("world y (m)")
+    fig.suptitle(title)
+    save_figure(fig, path)
+
+
+def run_map(ctx: RunContext) -> dict[str, float]:
+    mcfg = ctx.cfg.map
+    ds = ctx.dataset
+    preds = _Predictions(ctx)
+    synthetic = hasattr(ds, "params") and mcfg.get("score", True)
+    accs = {k: LabelMetricsAccumulator() for k in ("iou", "geo_iou", "sem_iou", "common_iou", "common_geo_iou", "common_sem_iou")}
+    frames = skipped = recentres = n_seq = 0
+    t_update = 0.0
+    for seq in ds.sequences(str(mcfg.split)):
+        valid = seq.pose_valid
+        if not valid.any():
+            log.warning("map: sequence %s has no poses; skipped (%d frames)", seq.name, len(seq))
+            skipped += len(seq)
+            continue
+        tmap = TraversabilityMap(**map_kwargs(ctx))
+        mosaic = Mosaic(tmap, _base_xy(seq))
+        seq_frames = 0
+        for i in tqdm(range(len(seq)), desc=f"map {seq.name}", unit="frame"):
+            if not valid[i]:
+                skipped += 1
+                continue
+            frame = seq[i]
+            pred = preds(frame)
+            t0 = time.perf_counter()
+            tmap.update(frame, pred)
+            t_update += time.perf_counter() - t0
+            mosaic.paste(tmap)
+            seq_frames += 1
+        frames += seq_frames
+        recentres += tmap.recentres
+        n_seq += 1
+        out = ctx.out_dir / "map" / seq.name
+        out.mkdir(parents=True, exist_ok=True)
+        traj = _base_xy(seq)
+        np.savez_compressed(out / "layers.npz", **mosaic.layers, origin=np.asarray(mosaic.origin),
+                            resolution=np.float64(mosaic.resolution), trajectory=traj)
+        from trav.deploy.costmap import write_costmap
+
+        write_costmap(out, mosaic.layers["trav"], mosaic.origin, mosaic.resolution, preds.threshold)
+        gt = None
+        if synthetic:
+            from trav.datasets.synthetic.bev_gt import synthetic_bev_gt
+
+            gt = synthetic_bev_gt(ds, seq.name, mosaic.origin, mosaic.resolution, mosaic.layers["trav"].shape)
+            score(mosaic.layers, gt, preds.threshold, accs)
+        map_figure(mosaic.layers, mosaic.origin, mosaic.resolution, traj, ctx.figures_dir / f"map_{seq.name}.png",
+                   f"traversability map: {seq.name} ({seq_frames} frames)", gt)
+    m = {"map/sequences": float(n_seq), "map/frames": float(frames), "map/skipped_no_pose": float(skipped),
+         "map/recentres": float(recentres), "map/frames_from_png": float(preds.from_png),
+         "map/frames_from_network": float(preds.from_network)}
+    if frames:
+        m["map/ms_per_update"] = 1e3 * t_update / frames
+    if synthetic and accs["iou"].counts.sum():
+        fused = accs["iou"].compute()
+        m.update({"map/iou": fused["iou"], "map/fpr": fused["fpr"], "map/fnr": fused["fnr"],
+                  "map/cells": float(accs["iou"].counts.sum())})
+        # a layer that never had a value (map.semantic=false) gets no number, not a 0
+        m.update({f"map/{k}": a.compute()["iou"] for k, a in accs.items() if k != "iou" and a.counts.sum()})
+    return m
