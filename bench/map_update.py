@@ -22,7 +22,8 @@ from pathlib import Path  # noqa: E402
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # bench/geometry.py
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # this checkout's trav, not an installed one
 from geometry import ouster_scan  # noqa: E402
 
 from trav.deploy.mapping import TraversabilityMap  # noqa: E402

@@ -18,7 +18,7 @@ defaults:
   - table: null
   - override hydra/help: trav
 
-# Stages run in this order: inspect | label | train | eval | map (the default is the paper's
+# Stages run in this order: inspect | label | train | eval (the default is the paper's
 # pipeline: label the training split, train on the labels, evaluate on the test split's GT).
 stages: [label, train, eval]
 
@@ -55,6 +55,17 @@ eval:
   bins: 1000               # threshold resolution of the best-F1 search
   per_class: true          # eval_classes.md: per-class traversable share, where frames have class images
 
+inspect:
+  split: all          # which split's frames to show
+  num_frames: 4       # frames spread evenly over the split's sequences
+  frames: null        # or an explicit list of "sequence:index" strings
+  occlusion: true     # z-buffer visibility for the projected points
+  bev:
+    x_range: [-10.0, 40.0]   # metres, current LiDAR frame, forward
+    y_range: [-25.0, 25.0]   # metres, left
+    resolution: 0.2          # metres per BEV cell
+  contact_sheet: 8    # frames on the GT contact sheet (0 disables)
+
 map:                       # stages=[map]: traversability elevation map along each drive (trav/deploy/mapping.py)
   split: test              # which split's sequences to map (needs poses; frames without one are skipped)
   predictions: null        # folder of <seq>/<frame_id>.png from stages=[predict] (null: <run>/predictions)
@@ -84,17 +95,6 @@ map:                       # stages=[map]: traversability elevation map along ea
     footprint_radius: ${oc.select:dataset.footprint.radius,0.5}  # r: the cells under the robot that give b_g
     baseline: footprint    # footprint (the labeler's b_g) | zero
     w_geo: 0.5             # fused = w_geo * geo + (1 - w_geo) * semantic (TravFusion-style weighted mean; our choice)
-
-inspect:
-  split: all          # which split's frames to show
-  num_frames: 4       # frames spread evenly over the split's sequences
-  frames: null        # or an explicit list of "sequence:index" strings
-  occlusion: true     # z-buffer visibility for the projected points
-  bev:
-    x_range: [-10.0, 40.0]   # metres, current LiDAR frame, forward
-    y_range: [-25.0, 25.0]   # metres, left
-    resolution: 0.2          # metres per BEV cell
-  contact_sheet: 8    # frames on the GT contact sheet (0 disables)
 
 hydra:
   job:

@@ -13,10 +13,10 @@ from trav.stages.train import run_train
 
 STAGES = {
     "inspect": run_inspect,
+    "map": run_map,  # after predict or running the predictor itself (trav/stages/build_map.py)
     "label": run_label,
     "train": run_train,
     "eval": run_eval,
-    "map": run_map,
 }
 
 __all__ = ["STAGES", "RunContext"]

@@ -179,8 +179,7 @@ def map_figure(layers: dict, origin, resolution: float, traj: np.ndarray, path: 
         panels.append(("BEV ground truth", np.where(gt == 255, np.nan, gt.astype(np.float32)), "RdYlGn", (0, 1)))
     fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels), 4.6), squeeze=False)
     for ax, (name, img, cmap, lim) in zip(axes[0], panels, strict=True):
-        cm = plt.get_cmap(cmap).copy()
-        cm.set_bad("0.85")  # unknown: light grey
+        cm = plt.get_cmap(cmap).with_extremes(bad="0.85")  # unknown: light grey
         kw = {"vmin": lim[0], "vmax": lim[1]} if lim else {}
         im = ax.imshow(np.ma.masked_invalid(img), origin="lower", extent=ext, cmap=cm, interpolation="nearest", **kw)
         if len(traj):
