@@ -222,28 +222,31 @@ class TraversabilityMap:
         self._move_to(float(base[0]), float(base[1]))
         ox, oy = self.origin
         dev = self.device
-        p = torch.as_tensor(np.asarray(points)[:, :3] if not torch.is_tensor(points) else points[:, :3],
-                            dtype=torch.float32, device=dev)
+        # column-major (3, N): reductions and the rotation run along contiguous rows
+        if torch.is_tensor(points):
+            pc = points[:, :3].T.to(device=dev, dtype=torch.float32).contiguous()
+        else:
+            pc = torch.from_numpy(np.ascontiguousarray(np.asarray(points, dtype=np.float32)[:, :3].T)).to(dev)
         R = torch.as_tensor(T[:3, :3], dtype=torch.float32, device=dev)
         # translate in float64 on the host so world coordinates far from 0 keep cm precision
         t = torch.as_tensor(T[:3, 3] - np.array([ox, oy, 0.0]), dtype=torch.float32, device=dev)
-        rng2 = (p * p).sum(1)
-        w = torch.addmm(t, p, R.T)  # (N, 3): x, y from the grid origin, z world
+        rng2 = (pc * pc).sum(0)
+        w = torch.addmm(t[:, None], R, pc)  # (3, N): x, y from the grid origin, z world
         bx, by = float(base[0] - ox), float(base[1] - oy)
         self.base_z = float(base[2])
-        ceiling = self.max_height + self.ramp_slope * torch.relu(
-            torch.hypot(w[:, 0] - bx, w[:, 1] - by) - self.ramp_start)
-        ij = torch.floor(w[:, :2] * (1.0 / self.resolution))
+        dx, dy = w[0] - bx, w[1] - by
+        ceiling = self.max_height + self.ramp_slope * torch.relu(torch.sqrt(dx * dx + dy * dy) - self.ramp_start)
+        ij = torch.floor(w[:2] * (1.0 / self.resolution))
         n = self.n
-        keep = ((rng2 >= self.min_range ** 2) & (w[:, 2] - self.base_z <= ceiling)
-                & (ij >= 0).all(1) & (ij < n).all(1))  # NaN rows fail every comparison
+        keep = ((rng2 >= self.min_range ** 2) & (w[2] - self.base_z <= ceiling)
+                & (ij >= 0).all(0) & (ij < n).all(0))  # NaN rows fail every comparison
         # every point goes to a bin; dropped ones to the extra bin n*n (no boolean gathers)
-        lin = torch.where(keep, ij[:, 1] * n + ij[:, 0], float(n * n)).long()
+        lin = torch.where(keep, ij[1] * n + ij[0], float(n * n)).long()
         inv_v = torch.where(keep, 1.0 / (self.noise_factor * rng2.clamp_min(self.min_range ** 2)), 0.0)
         acc = self._acc
         acc.zero_()
         acc[0].index_add_(0, lin, inv_v)
-        acc[1].index_add_(0, lin, inv_v * torch.where(keep, w[:, 2], 0.0))
+        acc[1].index_add_(0, lin, inv_v * torch.where(keep, w[2], 0.0))
         W, Z = acc[0, : n * n].view(n, n), acc[1, : n * n].view(n, n)
         hit = W > 0
         Wc = torch.where(hit, W, 1.0)
@@ -261,8 +264,8 @@ class TraversabilityMap:
         if point_prob is not None:
             pp = torch.as_tensor(np.asarray(point_prob) if not torch.is_tensor(point_prob) else point_prob,
                                  dtype=torch.float32, device=dev)
-            if pp.shape[0] != p.shape[0]:
-                raise ValueError(f"point_prob has {pp.shape[0]} rows but the scan {p.shape[0]}: "
+            if pp.shape[0] != pc.shape[1]:
+                raise ValueError(f"point_prob has {pp.shape[0]} rows but the scan {pc.shape[1]}: "
                                  "Prediction.point_prob must be aligned with frame.points")
             ok = keep & torch.isfinite(pp)
             acc[2].index_add_(0, lin, torch.where(ok, pp, 0.0))
@@ -292,7 +295,7 @@ class TraversabilityMap:
         a = (cxz * cyy - cyz * cxy) / det
         b = (cyz * cxx - cxz * cxy) / det
         nan = torch.tensor(float("nan"), device=self.device)
-        slope = torch.where(ok, torch.atan(torch.hypot(a, b)), nan)
+        slope = torch.where(ok, torch.atan(torch.sqrt(a * a + b * b)), nan)
         step = torch.where(ok, zmax - zmin, nan)
         b_step = b_slope = 0.0
         if self.baseline == "footprint":
