@@ -280,10 +280,11 @@ class TraversabilityMap:
         st = self._state
         valid = st[_COUNT] > 0
         vf = valid.float()
-        E = torch.where(valid, st[_ELEV] - self.base_z, torch.zeros_like(vf))  # heights near 0: precise sums
+        E = (st[_ELEV] - self.base_z) * vf  # heights near 0: precise sums; 0 where unobserved
         k, r = self.k, self.resolution
-        zmax = _window_max(torch.where(valid, E, float("-inf")), k)
-        zmin = -_window_max(torch.where(valid, -E, float("-inf")), k)
+        # masked_fill, not where with a scalar: the latter is ~10x slower on CPU
+        zmax = _window_max(E.masked_fill(~valid, float("-inf")), k)
+        zmin = -_window_max((-E).masked_fill(~valid, float("-inf")), k)
         S = _window_moments(vf, E, k)
         cnt = S[0].clamp_min(1.0)
         mx, my, mz = S[1] / cnt, S[2] / cnt, S[3] / cnt
@@ -291,12 +292,11 @@ class TraversabilityMap:
         cxz, cyz = (S[7] / cnt - mx * mz) / r, (S[8] / cnt - my * mz) / r  # offsets in cells -> slope per metre
         det = cxx * cyy - cxy * cxy
         ok = valid & (S[0] >= self.min_window_cells) & (det > 1e-2)  # not collinear (det in cells^4)
-        det = torch.where(ok, det, torch.ones_like(det))
+        det = det.masked_fill(~ok, 1.0)
         a = (cxz * cyy - cyz * cxy) / det
         b = (cyz * cxx - cxz * cxy) / det
-        nan = torch.tensor(float("nan"), device=self.device)
-        slope = torch.where(ok, torch.atan(torch.sqrt(a * a + b * b)), nan)
-        step = torch.where(ok, zmax - zmin, nan)
+        slope = torch.atan(torch.sqrt(a * a + b * b)).masked_fill_(~ok, float("nan"))
+        step = (zmax - zmin).masked_fill_(~ok, float("nan"))
         b_step = b_slope = 0.0
         if self.baseline == "footprint":
             under = self._footprint & ok

@@ -15,9 +15,10 @@ world-fixed mosaic of the whole drive, which is written as
 
 On the synthetic world (whose scenes know the truth everywhere) the observed cells are scored
 against a BEV ground truth (:mod:`trav.datasets.synthetic.bev_gt`): ``map/iou``, ``map/fpr``,
-``map/fnr`` of the fused layer, ``map/geo_iou`` / ``map/sem_iou`` of each layer alone, each on
-the cells where it has a value, and ``map/common_{iou,geo_iou,sem_iou}`` on the cells where
-both layers have one (the like-for-like comparison).
+``map/fnr`` of the fused layer, ``map/geo_{iou,fpr,fnr}`` / ``map/sem_*`` of each layer alone,
+each on the cells where it has a value, and ``map/common_*`` (``common_iou``,
+``common_geo_iou``, ``common_sem_fpr``, ...) on the cells where both layers have one (the
+like-for-like comparison).
 """
 
 from __future__ import annotations
@@ -177,7 +178,7 @@ def map_figure(layers: dict, origin, resolution: float, traj: np.ndarray, path: 
               ("fused traversability", layers["trav"], "RdYlGn", (0, 1))]
     if gt is not None:
         panels.append(("BEV ground truth", np.where(gt == 255, np.nan, gt.astype(np.float32)), "RdYlGn", (0, 1)))
-    fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels), 4.6), squeeze=False)
+    fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels), 3.4), squeeze=False)
     for ax, (name, img, cmap, lim) in zip(axes[0], panels, strict=True):
         cm = plt.get_cmap(cmap).with_extremes(bad="0.85")  # unknown: light grey
         kw = {"vmin": lim[0], "vmax": lim[1]} if lim else {}
@@ -251,5 +252,8 @@ def run_map(ctx: RunContext) -> dict[str, float]:
         m.update({"map/iou": fused["iou"], "map/fpr": fused["fpr"], "map/fnr": fused["fnr"],
                   "map/cells": float(accs["iou"].counts.sum())})
         # a layer that never had a value (map.semantic=false) gets no number, not a 0
-        m.update({f"map/{k}": a.compute()["iou"] for k, a in accs.items() if k != "iou" and a.counts.sum()})
+        for k, a in accs.items():
+            if k != "iou" and a.counts.sum():
+                r = a.compute()
+                m.update({f"map/{k[:-3]}{x}": r[x] for x in ("iou", "fpr", "fnr")})
     return m
