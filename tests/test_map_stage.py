@@ -87,6 +87,10 @@ def test_folder_drive_with_and_without_poses(tmp_path: Path):
     with pytest.raises(ValueError, match="prediction is 10x10 but the camera is 64x48"):
         run(cfg, bad)
 
+    (root / "splits.yaml").unlink()  # a drive without splits: every sequence is mapped
+    m = run(compose_cfg(["dataset=folder", f"dataset.root={root}", "stages=[map]", "map.semantic=false"]), tmp_path / "all")
+    assert m["map/sequences"] == 2 and m["map/frames"] == 10
+
     nopose = write_folder_drive(tmp_path / "nopose", with_poses=False)
     m = run(compose_cfg(["dataset=folder", f"dataset.root={nopose}", "stages=[map]", "map.semantic=false"]),
             tmp_path / "np")

@@ -203,7 +203,11 @@ def run_map(ctx: RunContext) -> dict[str, float]:
     accs = {k: LabelMetricsAccumulator() for k in ("iou", "geo_iou", "sem_iou", "common_iou", "common_geo_iou", "common_sem_iou")}
     frames = skipped = recentres = n_seq = 0
     t_update = 0.0
-    for seq in ds.sequences(str(mcfg.split)):
+    split = str(mcfg.split)
+    if split != "all" and getattr(ds, "sequences_override", None) is None and not getattr(ds, "split", True):
+        log.info("map: dataset %s defines no splits: mapping all its sequences", getattr(ds, "root", ""))
+        split = "all"  # a folder drive without splits.yaml (as stages=[predict] does)
+    for seq in ds.sequences(split):
         valid = seq.pose_valid
         if not valid.any():
             log.warning("map: sequence %s has no poses; skipped (%d frames)", seq.name, len(seq))
