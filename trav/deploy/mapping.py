@@ -58,16 +58,16 @@ _ELEV, _VAR, _SEM_SUM, _SEM_CNT, _COUNT = range(5)
 
 
 def _window_max(x: torch.Tensor, k: int) -> torch.Tensor:
-    """(n, n) -> (n, n): max over the k x k window centred on each cell (-inf outside), as two
-    separable passes of shifted slices (a k x k max_pool2d is ~20x slower on one CPU core)."""
-    n, p = x.shape[0], k // 2
-    xp = F.pad(x[None], (p, p, p, p), value=float("-inf"))[0]
-    rows = xp[:, 0:n].clone()
+    """(C, n, n) -> (C, n, n): max over the k x k window centred on each cell (-inf outside), as
+    two separable passes of shifted slices (a k x k max_pool2d is ~20x slower on one CPU core)."""
+    n, p = x.shape[-1], k // 2
+    xp = F.pad(x, (p, p, p, p), value=float("-inf"))
+    rows = xp[:, :, 0:n].clone()
     for d in range(1, k):
-        torch.maximum(rows, xp[:, d : d + n], out=rows)
-    out = rows[0:n].clone()
+        torch.maximum(rows, xp[:, :, d : d + n], out=rows)
+    out = rows[:, 0:n].clone()
     for d in range(1, k):
-        torch.maximum(out, rows[d : d + n], out=out)
+        torch.maximum(out, rows[:, d : d + n], out=out)
     return out
 
 
@@ -238,18 +238,20 @@ class TraversabilityMap:
         ceiling = self.max_height + self.ramp_slope * torch.relu(torch.sqrt(dx * dx + dy * dy) - self.ramp_start)
         ij = torch.floor(w[:2] * (1.0 / self.resolution))
         n = self.n
-        keep = ((rng2 >= self.min_range ** 2) & (w[2] - self.base_z <= ceiling)
-                & (ij >= 0).all(0) & (ij < n).all(0))  # NaN rows fail every comparison
+        keep = ((rng2 >= self.min_range ** 2) & (w[2] - self.base_z <= ceiling)  # NaN rows fail every comparison
+                & (ij[0] >= 0) & (ij[0] < n) & (ij[1] >= 0) & (ij[1] < n))
+        drop = ~keep
         # every point goes to a bin; dropped ones to the extra bin n*n (no boolean gathers)
-        lin = torch.where(keep, ij[1] * n + ij[0], float(n * n)).long()
-        inv_v = torch.where(keep, 1.0 / (self.noise_factor * rng2.clamp_min(self.min_range ** 2)), 0.0)
+        # masked_fill rather than where-with-a-scalar: several times faster on CPU
+        lin = (ij[1] * n + ij[0]).masked_fill_(drop, float(n * n)).long()
+        inv_v = (1.0 / (self.noise_factor * rng2.clamp_min(self.min_range ** 2))).masked_fill_(drop, 0.0)
         acc = self._acc
         acc.zero_()
         acc[0].index_add_(0, lin, inv_v)
-        acc[1].index_add_(0, lin, inv_v * torch.where(keep, w[2], 0.0))
+        acc[1].index_add_(0, lin, inv_v * w[2].masked_fill(drop, 0.0))
         W, Z = acc[0, : n * n].view(n, n), acc[1, : n * n].view(n, n)
         hit = W > 0
-        Wc = torch.where(hit, W, 1.0)
+        Wc = W.masked_fill(~hit, 1.0)
         z_m, v_m = Z / Wc, 1.0 / Wc
 
         st = self._state
@@ -268,7 +270,7 @@ class TraversabilityMap:
                 raise ValueError(f"point_prob has {pp.shape[0]} rows but the scan {pc.shape[1]}: "
                                  "Prediction.point_prob must be aligned with frame.points")
             ok = keep & torch.isfinite(pp)
-            acc[2].index_add_(0, lin, torch.where(ok, pp, 0.0))
+            acc[2].index_add_(0, lin, pp.masked_fill(~ok, 0.0))
             acc[3].index_add_(0, lin, ok.float())
             st[_SEM_SUM] += acc[2, : n * n].view(n, n)
             st[_SEM_CNT] += acc[3, : n * n].view(n, n)
@@ -283,8 +285,8 @@ class TraversabilityMap:
         E = (st[_ELEV] - self.base_z) * vf  # heights near 0: precise sums; 0 where unobserved
         k, r = self.k, self.resolution
         # masked_fill, not where with a scalar: the latter is ~10x slower on CPU
-        zmax = _window_max(E.masked_fill(~valid, float("-inf")), k)
-        zmin = -_window_max((-E).masked_fill(~valid, float("-inf")), k)
+        zmax, neg_zmin = _window_max(torch.stack([E, -E]).masked_fill_(~valid, float("-inf")), k)
+        zmin = -neg_zmin
         S = _window_moments(vf, E, k)
         cnt = S[0].clamp_min(1.0)
         mx, my, mz = S[1] / cnt, S[2] / cnt, S[3] / cnt
