@@ -210,3 +210,25 @@ def test_bev_ground_truth_from_the_scene():
     assert g(1.02, 2.02) == 0 and g(3.02, 2.02) == 1  # trunk / under a high crown
     assert g(1.02, 0.52) == 0  # low bush crown
     assert g(-0.3, 1.0) == 255 and g(6.4, 1.0) == 255  # outside the world
+
+
+def test_window_reductions_match_brute_force():
+    from trav.deploy.windows import window_max, window_moments
+
+    rng = np.random.default_rng(1)
+    n, k, p = 12, 5, 2
+    v = torch.tensor((rng.random((n, n)) > 0.3).astype(np.float32))
+    e = torch.tensor(rng.random((n, n)).astype(np.float32)) * v
+    S = [s.numpy() for s in window_moments(v, e, k)]
+    mx = window_max(e[None], k)[0].numpy()
+    vv, ee = v.numpy(), e.numpy()
+    for i, j in ((5, 7), (0, 0), (11, 3)):  # inside and at the borders (zero / -inf outside)
+        ref, top = np.zeros(9), -np.inf
+        for di in range(-p, p + 1):
+            for dj in range(-p, p + 1):
+                if 0 <= i + di < n and 0 <= j + dj < n:
+                    a, z = vv[i + di, j + dj], ee[i + di, j + dj]
+                    ref += [a, a * dj, a * di, z, a * dj * dj, a * dj * di, a * di * di, z * dj, z * di]
+                    top = max(top, z)
+        np.testing.assert_allclose([s[i, j] for s in S], ref, atol=1e-5)
+        assert mx[i, j] == pytest.approx(top)

@@ -45,9 +45,9 @@ import math
 
 import numpy as np
 import torch
-import torch.nn.functional as F
 
 from trav.data import check_rigid
+from trav.deploy.windows import window_max, window_moments
 from trav.geometry.terrain import t_geo_unit
 
 #: The layers :meth:`TraversabilityMap.layers` returns, each (n, n) float32.
@@ -55,49 +55,6 @@ LAYERS = ("elevation", "variance", "geo_trav", "sem_trav", "trav", "observed_cou
 
 # channels of the shifted state: Kalman mean / variance, semantic sum / count, scans seen
 _ELEV, _VAR, _SEM_SUM, _SEM_CNT, _COUNT = range(5)
-
-
-def _window_max(x: torch.Tensor, k: int) -> torch.Tensor:
-    """(C, n, n) -> (C, n, n): max over the k x k window centred on each cell (-inf outside), as
-    two separable passes of shifted slices (a k x k max_pool2d is ~20x slower on one CPU core)."""
-    n, p = x.shape[-1], k // 2
-    xp = F.pad(x, (p, p, p, p), value=float("-inf"))
-    rows = xp[:, :, 0:n].clone()
-    for d in range(1, k):
-        torch.maximum(rows, xp[:, :, d : d + n], out=rows)
-    out = rows[:, 0:n].clone()
-    for d in range(1, k):
-        torch.maximum(out, rows[:, d : d + n], out=out)
-    return out
-
-
-def _window_moments(v: torch.Tensor, e: torch.Tensor, k: int) -> torch.Tensor:
-    """Sums over the k x k window centred on each cell, in window-local cell offsets
-    ``(dx, dy)`` (so float32 stays exact): returns nine (n, n) tensors
-    ``sum v, v dx, v dy, e, v dx^2, v dx dy, v dy^2, e dx, e dy`` for a validity mask ``v``
-    and heights ``e`` (0 where not valid). Separable: a row pass then a column pass."""
-    n, p = v.shape[0], k // 2
-    f = F.pad(torch.stack([v, e]), (p, p, p, p))  # (2, n+2p, n+2p)
-    # row pass: r1 = sum (v, e), rx = sum dx (v, e), rxx = sum dx^2 v   (in-place adds, no temps)
-    r1 = torch.zeros(2, n + 2 * p, n, device=v.device, dtype=v.dtype)
-    rx, rxx = torch.zeros_like(r1), torch.zeros_like(r1[0])
-    for d in range(-p, p + 1):
-        sl = f[:, :, d + p : d + p + n]
-        r1.add_(sl)
-        if d:
-            rx.add_(sl, alpha=d)
-            rxx.add_(sl[0], alpha=d * d)
-    rows = torch.cat([r1[:1], rx[:1], rxx[None], r1[1:], rx[1:]])  # v, v dx, v dx^2, e, e dx
-    c1 = torch.zeros(5, n, n, device=v.device, dtype=v.dtype)  # column weight 1
-    cy = torch.zeros(3, n, n, device=v.device, dtype=v.dtype)  # weight dy on v, v dx, e
-    cyy = torch.zeros(n, n, device=v.device, dtype=v.dtype)  # weight dy^2 on v
-    sel = rows[[0, 1, 3]]
-    for d in range(-p, p + 1):
-        c1.add_(rows[:, d + p : d + p + n])
-        if d:
-            cy.add_(sel[:, d + p : d + p + n], alpha=d)
-            cyy.add_(rows[0, d + p : d + p + n], alpha=d * d)
-    return (c1[0], c1[1], cy[0], c1[3], c1[2], cy[1], cyy, c1[4], cy[2])
 
 
 class TraversabilityMap:
@@ -285,9 +242,9 @@ class TraversabilityMap:
         E = (st[_ELEV] - self.base_z) * vf  # heights near 0: precise sums; 0 where unobserved
         k, r = self.k, self.resolution
         # masked_fill, not where with a scalar: the latter is ~10x slower on CPU
-        zmax, neg_zmin = _window_max(torch.stack([E, -E]).masked_fill_(~valid, float("-inf")), k)
+        zmax, neg_zmin = window_max(torch.stack([E, -E]).masked_fill_(~valid, float("-inf")), k)
         zmin = -neg_zmin
-        S = _window_moments(vf, E, k)
+        S = window_moments(vf, E, k)
         cnt = S[0].clamp_min(1.0)
         mx, my, mz = S[1] / cnt, S[2] / cnt, S[3] / cnt
         cxx, cxy, cyy = S[4] / cnt - mx * mx, S[5] / cnt - mx * my, S[6] / cnt - my * my
