@@ -4,6 +4,7 @@ A stage is ``fn(ctx: RunContext) -> dict[str, float]`` returning flat metrics
 (``"<stage>/<name>"``). Stages land with their issues; only real ones are listed here.
 """
 
+from trav.stages.build_map import run_map
 from trav.stages.context import RunContext
 from trav.stages.evaluate import run_eval
 from trav.stages.inspect import run_inspect
@@ -13,6 +14,7 @@ from trav.stages.train import run_train
 
 STAGES = {
     "inspect": run_inspect,
+    "map": run_map,  # after predict or running the predictor itself (trav/stages/build_map.py)
     "label": run_label,
     "train": run_train,
     "eval": run_eval,
