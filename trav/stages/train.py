@@ -45,6 +45,13 @@ def training_data(ctx: RunContext):
     return dm
 
 
+def _logs_note(ctx: RunContext, phase: str) -> str:
+    """``", logs/<phase>"`` where this phase writes logs (a logger, and not a smoke run)."""
+    if ctx.cfg.get("logger") is None or ctx.fast_dev_run:
+        return ""
+    return f", logs/{phase}"
+
+
 def make_logger(ctx: RunContext, phase: str):
     """The configured experiment logger for one training phase, writing to ``logs/<phase>/``
     (``pretrain_lidar`` or ``train``) instead of Lightning's unexplained ``version_N``."""
@@ -98,12 +105,13 @@ def run_train(ctx: RunContext) -> dict[str, float]:
     t0 = time.perf_counter()
     if tcfg.pretrain_lidar.enabled and getattr(module.model, "uses_lidar", False):
         module.set_phase("pretrain_lidar")
-        log.info("pretraining the LiDAR encoder on the sparse LiDAR labels (%d epochs, logs/pretrain_lidar)",
-                 int(tcfg.pretrain_lidar.epochs))
+        log.info("pretraining the LiDAR encoder on the sparse LiDAR labels (%d epochs%s)",
+                 int(tcfg.pretrain_lidar.epochs), _logs_note(ctx, "pretrain_lidar"))
         make_trainer(ctx, max_epochs=int(tcfg.pretrain_lidar.epochs), checkpoints=False,
                      phase="pretrain_lidar").fit(module, datamodule=dm)
         module.set_phase("fuse")
-    log.info("training %s with %s (logs/train)", cfg.model.name, cfg.loss.name)
+    log.info("training %s with %s (%d epochs%s)", cfg.model.name, cfg.loss.name,
+             int(cfg.trainer.get("max_epochs") or 0), _logs_note(ctx, "train"))
     trainer = make_trainer(ctx)
     trainer.fit(module, datamodule=dm, ckpt_path=tcfg.resume)
     ctx.state["module"] = module
