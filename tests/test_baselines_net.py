@@ -197,6 +197,7 @@ def test_ftfoot_experiment_end_to_end(tmp_path: Path):
                       "eval.figures=0", "logger=csv", "trainer.fast_dev_run=true")
     assert cfg.get("segmenter") is None
     m = run(cfg, tmp_path / "run")
-    assert m["label/frames_labelled"] == 3 and 0.0 <= m["eval/iou"] <= 1.0
+    # fast_dev_run labels one batch (train.batch_size=2) of the 3 training frames
+    assert m["label/frames_labelled"] == 2 and 0.0 <= m["eval/iou"] <= 1.0
     assert "| ftfoot+ftfoot |" in (tmp_path / "run" / "eval_table.md").read_text()
     assert [p.name.split("-")[1] for p in (tmp_path / "labels").iterdir()] == ["footprint"]
