@@ -236,6 +236,9 @@ def cli(argv: list[str] | None = None) -> None:
     os.environ["HYDRA_FULL_ERROR"] = "1"  # Hydra re-raises; trav prints
     try:
         main()
+    except BrokenPipeError:  # `--help | head`: the reader left; no traceback for that
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        sys.exit(1)
     except Exception as e:
         line = None if user_full == "1" else error_line(e, argv)
         if line is None:

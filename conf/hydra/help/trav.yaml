@@ -6,9 +6,11 @@ header: |
     python -m trav.run                                   # embedded default: synthetic world
     python -m trav.run stages=[inspect] dataset=rellis dataset.root=/data/RELLIS-3D
     python -m trav.run dataset=synthetic dataset.kind=urban
-    python -m trav.run --cfg job                         # print the composed config
+    python -m trav.run --cfg job --resolve               # print the composed config (paths resolved)
+    python -m trav.run trainer.fast_dev_run=true         # smoke run: one batch in every stage
 footer: |
-  Outputs go to Hydra's run dir (hydra.run.dir=DIR): config.yaml, metrics.json, figures/.
+  Outputs go to Hydra's run dir (hydra.run.dir=DIR): config.yaml, metrics.json, figures/, logs/.
+  Errors are one line; HYDRA_FULL_ERROR=1 shows the traceback. threads=N sets CPU threads (default auto).
   Docs: README.md, docs/.
 template: |
   ${hydra.help.header}
