@@ -17,7 +17,7 @@ So trav picks the count and how idle threads wait:
 * ``omp_wait_policy: passive`` (default): trav exports ``OMP_WAIT_POLICY=PASSIVE`` (unless the
   user exported one), so an OpenMP thread that waits at a barrier sleeps instead of spinning
   for a core another process holds. With 2 threads on 2 cores that other jobs kept busy, that
-  alone took a ``bench/contention.py --quick`` training epoch from 56-99 s to 2.5-4.1 s.
+  alone took a ``bench/contention.py --quick`` training epoch from 10-99 s to 1.4-4.1 s.
   ``omp_wait_policy: default`` leaves the OpenMP library's own policy.
 
 :func:`apply_threads` must run before torch creates its thread pool: it exports
