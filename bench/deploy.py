@@ -14,7 +14,8 @@ Rows (median and min ms per frame, interleaved so machine load hits them alike):
 (``Predictor.forward`` on prepared inputs), ``predictor end to end`` (``Predictor.__call__``:
 the LiDAR input built by the training's function, the resizes, the network, the per-point
 lookup), then the ratios to the image encoder. The ``map update`` and ``predictor + map``
-rows are filled by :func:`map_rows` (the join point for ``trav.deploy.mapping``'s timing).
+rows come from :func:`map_rows`: one map update of the case's scan (default 30 m grid at
+0.1 m, ``bench/map_update.py``), and one predictor call plus one map update timed together.
 Target (issue 10): the whole path under 100 ms per frame (10 Hz) with the map update under
 10 ms on one CPU core.
 """
@@ -126,12 +127,21 @@ def _dtype(precision: str):
     return PRECISIONS[precision]
 
 
-# ---- MAP UPDATE: join point -------------------------------------------------------------
-# trav.deploy.mapping's per-scan update timing belongs here: return
-# [("map update", (median_ms, min_ms)), ("predictor + map", (median_ms, min_ms))] for the
-# case's frame (points, Prediction, a pose). Until it is joined the rows print "not joined".
-def map_rows(predictor, image, points, calib, repeats: int) -> list[tuple[str, tuple[float, float] | None]]:
-    return [("map update", None), ("predictor + map", None)]
+def map_rows(predictor, image, points, calib, repeats: int,
+             sync=lambda: None) -> list[tuple[str, tuple[float, float]]]:
+    """``map update`` (one :class:`~trav.deploy.mapping.TraversabilityMap` update, default grid,
+    of this case's scan with the predictor's per-point probabilities, the robot moving 0.15 m per
+    scan: ``bench/map_update.py``'s :func:`moving_map`) and ``predictor + map`` (one predictor
+    call and one map update of the same frame, timed together), on the predictor's device."""
+    sys.path.insert(0, str(REPO / "bench"))
+    from map_update import moving_map
+
+    prob = predictor(image, points, calib).point_prob
+    _, update = moving_map(str(predictor.device))
+    t = timed({"map update": lambda: update(points, prob),
+               "predictor + map": lambda: update(points, predictor(image, points, calib).point_prob)},
+              repeats, sync)
+    return list(t.items())
 
 
 def table(results: dict[str, dict], title: str) -> str:
@@ -139,10 +149,7 @@ def table(results: dict[str, dict], title: str) -> str:
     for case, rows in results.items():
         enc = rows["image encoder"][0]
         for name, v in rows.items():
-            if v is None:
-                lines.append(f"| {case} | {name} | not joined (bench/deploy.py map_rows) | | |")
-            else:
-                lines.append(f"| {case} | {name} | {v[0]:.1f} | {v[1]:.1f} | {v[0] / enc:.2f} |")
+            lines.append(f"| {case} | {name} | {v[0]:.1f} | {v[1]:.1f} | {v[0] / enc:.2f} |")
     return "\n".join(lines)
 
 

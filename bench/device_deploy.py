@@ -51,7 +51,7 @@ def main() -> None:
             image, points, calib = cpu_bench.frame(W, H)
             rows = cpu_bench.timed(cpu_bench.predictor_calls(predictor, image, points, calib),
                                    repeats, sync)
-            rows.update(dict(cpu_bench.map_rows(predictor, image, points, calib, repeats)))
+            rows.update(dict(cpu_bench.map_rows(predictor, image, points, calib, repeats, sync)))
             results[f"{case} {W}x{H}, {precision}"] = rows
     name = torch.cuda.get_device_name() if device == "cuda" else "CPU (--smoke)"
     print(cpu_bench.table(results, f"{name}, torch {torch.__version__}, dual_stream (effnet_lite0) at "

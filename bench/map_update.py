@@ -6,7 +6,8 @@ Run: ``python bench/map_update.py [--repeats 30] [--device cpu|cuda]``. Default 
 robot driving 0.15 m per scan (1.5 m/s at 10 Hz, so the grid shifts most scans), one CPU
 thread. Prints a markdown table of median / p90 times. Not a test: nothing is asserted.
 
-:func:`bench_map_update` returns the rows, for ``bench/deploy.py`` to join.
+:func:`bench_map_update` returns the rows; :func:`moving_map` is the per-scan update that
+``bench/deploy.py`` times on its own frames (its "map update" and "predictor + map" rows).
 """
 
 import os
@@ -37,6 +38,21 @@ def _sync(device: str) -> None:
         torch.cuda.synchronize()
 
 
+def moving_map(device: str = "cpu", lidar_height: float = 1.0, step: float = 0.15):
+    """A default-grid :class:`TraversabilityMap` and ``update(points, prob)``: one per-scan update
+    (all layers) with the robot ``step`` m further along x each call (the grid shifts most
+    scans, as at 1.5 m/s and 10 Hz). For ``bench/deploy.py``'s "map update" rows."""
+    m = TraversabilityMap(**DEFAULT_GRID, device=device)
+    T = np.eye(4)
+    T[2, 3] = lidar_height
+
+    def update(points, prob=None) -> None:
+        T[0, 3] += step
+        m.update_points(points, T, prob, lidar_height=lidar_height)
+
+    return m, update
+
+
 def bench_map_update(repeats: int = 30, device: str = "cpu", rows: int = 64, cols: int = 2048,
                      warmup: int = 3) -> list[dict]:
     """Time ``update_points`` (the whole per-scan update incl. the geometric layer) and its
@@ -47,15 +63,12 @@ def bench_map_update(repeats: int = 30, device: str = "cpu", rows: int = 64, col
     pts = np.concatenate([pts, rng.uniform(0, 1, (len(pts), 1))], 1).astype(np.float32)
     pts[rng.random(len(pts)) < 0.01] = np.nan
     prob = rng.uniform(0, 1, len(pts)).astype(np.float32)
-    m = TraversabilityMap(**DEFAULT_GRID, device=device)
-    T = np.eye(4)
-    T[2, 3] = 1.0
+    m, update = moving_map(device)
     full, geo, layers = [], [], []
     for k in range(warmup + repeats):
-        T[0, 3] += 0.15
         _sync(device)
         t0 = time.perf_counter()
-        m.update_points(pts, T, prob, lidar_height=1.0)
+        update(pts, prob)
         _sync(device)
         t1 = time.perf_counter()
         m._update_geometric()
