@@ -99,7 +99,8 @@ map:                       # stages=[map]: traversability elevation map along ea
   checkpoint: null         # where a PNG is missing the predictor runs: this, else predict.checkpoint, else <run>/checkpoints/last.ckpt
   semantic: true           # false: geometric layer only (no network)
   device: auto             # the map's torch device (auto: cuda if available)
-  threshold: 0.5           # traversable at fused value >= this (costmap free / occupied, map/iou)
+  threshold: null          # traversable at fused value >= this (costmap free / occupied, map/iou); null: the
+                           # network's best-F1 threshold stored by the eval stage in the checkpoint, else 0.5
   occlusion: true          # z-buffer the scan when sampling a prediction PNG at each point's pixel
   score: true              # synthetic world: score against the BEV ground truth (map/iou ...)
   grid:                    # TraversabilityMap's arguments

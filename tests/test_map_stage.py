@@ -97,35 +97,4 @@ def test_folder_drive_with_and_without_poses(tmp_path: Path):
     assert m["map/frames"] == 0 and m["map/skipped_no_pose"] == 5 and m["map/sequences"] == 0
 
 
-def test_runs_the_predictor_where_there_are_no_pngs(tmp_path: Path, monkeypatch):
-    """The predictor branch against the Predictor API (from_checkpoint(path, device=...), then
-    predictor(image, points, calib) -> Prediction), with a stand-in module so the test does
-    not need a trained network."""
-    import sys
-    import types
-
-    from trav.deploy.prediction import Prediction
-
-    calls = {}
-
-    class FakePredictor:
-        @classmethod
-        def from_checkpoint(cls, path, device="auto"):
-            calls["path"], calls["device"] = Path(path), device
-            return cls()
-
-        def __call__(self, image, points, calib):
-            W, H = calib.image_size
-            assert image.shape == (H, W, 3)
-            return Prediction(np.full((H, W), 0.3, np.float32), np.full(len(points), 0.3, np.float32), 0.5, len(points))
-
-    monkeypatch.setitem(sys.modules, "trav.deploy.predictor", types.SimpleNamespace(Predictor=FakePredictor))
-    root = write_folder_drive(tmp_path / "drive")
-    out = tmp_path / "run"
-    (out / "checkpoints").mkdir(parents=True)
-    (out / "checkpoints" / "last.ckpt").write_bytes(b"")  # this run's network (the stand-in ignores it)
-    m = run(compose_cfg(["dataset=folder", f"dataset.root={root}", "stages=[map]", "map.device=cpu"]), out)
-    assert m["map/frames_from_network"] == m["map/frames"] == 5 and m["map/frames_from_png"] == 0
-    assert calls == {"path": out / "checkpoints" / "last.ckpt", "device": "cpu"}
-    sem = np.load(out / "map" / "s1" / "layers.npz")["sem_trav"]
-    assert np.allclose(sem[np.isfinite(sem)], 0.3)
+# the map stage's predictor branch runs the real Predictor in tests/test_map_predictor.py

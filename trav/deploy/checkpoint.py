@@ -48,6 +48,12 @@ class LoadedNetwork:
     path: Path | None
 
 
+def _first_line(e: Exception) -> str:
+    """The first line of an exception's message (an empty or truncated file raises an
+    ``EOFError`` with no message at all)."""
+    return (str(e).splitlines() or [""])[0][:160]
+
+
 def _read(path: Path) -> dict:
     if not path.is_file():
         raise FileNotFoundError(f"{path}: checkpoint not found (it is written by stages=[train] to "
@@ -56,7 +62,7 @@ def _read(path: Path) -> dict:
         ckpt = torch.load(str(path), map_location="cpu", weights_only=True)
     except Exception as e:  # pickle errors name objects weights_only refuses
         raise CheckpointError(f"{path}: not a trav checkpoint ({type(e).__name__}: "
-                              f"{str(e).splitlines()[0][:160]}); pass a file written by stages=[train]") from None
+                              f"{_first_line(e)}); pass a file written by stages=[train]") from None
     if not isinstance(ckpt, dict) or "state_dict" not in ckpt or \
             "model_cfg" not in (ckpt.get("hyper_parameters") or {}):
         raise CheckpointError(f"{path}: not a trav checkpoint (no state_dict with model_cfg "
@@ -82,6 +88,13 @@ def stored_threshold(ckpt: dict, path: Path | None) -> float | None:
     if rec is None and path is not None and Path(f"{path}.eval.json").is_file():
         rec = json.loads(Path(f"{path}.eval.json").read_text())
     return None if rec is None else float(rec["threshold"])
+
+
+def checkpoint_threshold(path: str | Path) -> float | None:
+    """The eval stage's best-F1 threshold stored with the checkpoint at ``path`` (``None`` where
+    the eval stage never ran on it), without building the network."""
+    path = Path(path)
+    return stored_threshold(_read(path), path)
 
 
 def build_network(model_cfg: dict, *, lidar_backend: str | None = None) -> nn.Module:
@@ -121,7 +134,7 @@ def load_network(path: str | Path, *, image_size: tuple[int, int] | None = None,
         model = build_network(model_cfg, lidar_backend=lidar_backend)
     except (KeyError, TypeError, ValueError) as e:
         raise CheckpointError(f"{path}: its model config {name!r} is not one this trav version "
-                              f"builds ({str(e).splitlines()[0][:160]}); use the trav version that "
+                              f"builds ({_first_line(e)}); use the trav version that "
                               "trained it or retrain") from None
     state = {k[len("model."):]: v for k, v in ckpt["state_dict"].items() if k.startswith("model.")}
     try:

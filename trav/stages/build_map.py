@@ -59,29 +59,52 @@ def prediction_from_png(path: Path, frame, threshold: float = 0.5, occlusion: bo
 
 
 class _Predictions:
-    """PNG predictions where they exist, else the predictor (loaded on first need)."""
+    """PNG predictions where they exist, else the predictor (the ``predict`` stage's of this run,
+    else loaded from the checkpoint on first need).
+
+    ``threshold`` (fused value >= it is traversable: costmap, ``map/iou``): ``map.threshold``
+    where set, else the network's own threshold, i.e. the best-F1 threshold the eval stage
+    stored in the checkpoint (the predict stage's predictor, or the checkpoint the map would
+    load), else 0.5 (no network, or one never evaluated)."""
 
     def __init__(self, ctx: RunContext):
         mcfg = ctx.cfg.map
         self.ctx = ctx
         self.dir = Path(mcfg.predictions) if mcfg.get("predictions") else ctx.out_dir / "predictions"
-        self.threshold = float(mcfg.threshold)
         self.occlusion = bool(mcfg.occlusion)
         self.semantic = bool(mcfg.semantic)
-        self.predictor = None
+        self.predictor = ctx.state.get("predictor") if self.semantic else None
         self.from_png = self.from_network = 0
+        self.threshold = float(mcfg.threshold) if mcfg.get("threshold") is not None else self._network_threshold()
 
-    def _load_predictor(self, why: Path):
+    def _checkpoint(self) -> Path:
         ctx = self.ctx
         ckpt = ctx.cfg.map.get("checkpoint") or OmegaConf.select(ctx.cfg, "predict.checkpoint")
-        path = Path(ckpt) if ckpt else ctx.out_dir / "checkpoints" / "last.ckpt"
+        return Path(ckpt) if ckpt else Path(ctx.state.get("checkpoint") or ctx.out_dir / "checkpoints" / "last.ckpt")
+
+    def _network_threshold(self) -> float:
+        if not self.semantic:
+            return 0.5
+        if self.predictor is not None:
+            return float(self.predictor.threshold)
+        path = self._checkpoint()
+        if path.is_file():
+            from trav.deploy.checkpoint import checkpoint_threshold
+
+            thr = checkpoint_threshold(path)
+            if thr is not None:
+                return thr
+        return 0.5
+
+    def _load_predictor(self, why: Path):
+        path = self._checkpoint()
         if not path.is_file():
             raise FileNotFoundError(
                 f"{why}: no prediction there and no checkpoint at {path} to make one; run stages=[predict,map], "
                 "set map.predictions=DIR or map.checkpoint=PATH, or map.semantic=false for a geometric map only")
         from trav.deploy.predictor import Predictor
 
-        return Predictor.from_checkpoint(path, device=_device(ctx.cfg.map.device))
+        return Predictor.from_checkpoint(path, device=_device(self.ctx.cfg.map.device))
 
     def __call__(self, frame) -> Prediction | None:
         if not self.semantic:
@@ -93,7 +116,9 @@ class _Predictions:
         if self.predictor is None:
             self.predictor = self._load_predictor(png)
         self.from_network += 1
-        return self.predictor(frame.image, frame.points, frame.calib)
+        pred = self.predictor(frame.image, frame.points, frame.calib)
+        pred.threshold = self.threshold
+        return pred
 
 
 def _device(name: str) -> str:
@@ -248,7 +273,7 @@ def run_map(ctx: RunContext) -> dict[str, float]:
                    f"traversability map: {seq.name} ({seq_frames} frames)", gt)
     m = {"map/sequences": float(n_seq), "map/frames": float(frames), "map/skipped_no_pose": float(skipped),
          "map/recentres": float(recentres), "map/frames_from_png": float(preds.from_png),
-         "map/frames_from_network": float(preds.from_network)}
+         "map/frames_from_network": float(preds.from_network), "map/threshold": preds.threshold}
     if frames:
         m["map/ms_per_update"] = 1e3 * t_update / frames
     if synthetic and accs["iou"].counts.sum():
