@@ -18,8 +18,10 @@ defaults:
   - table: null
   - override hydra/help: trav
 
-# Stages run in this order: inspect | label | train | eval | predict (the default is the paper's
-# pipeline: label the training split, train on the labels, evaluate on the test split's GT).
+# Stages run in this order: inspect | label | train | eval | predict | map (the default is the
+# paper's pipeline: label the training split, train on the labels, evaluate on the test split's
+# GT). predict: a checkpoint over a drive, GT and poses not needed (PNGs, figures, video, fps);
+# map: the traversability elevation map along each drive (needs poses; paper Sec. IV-E).
 stages: [label, train, eval]
 
 seed: 0             # drives network init and data order (the labels do not depend on it)

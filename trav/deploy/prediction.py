@@ -17,7 +17,9 @@ class Prediction:
         point_prob: (N,) float32, aligned row for row with the frame's raw scan
             (``frame.points``, NaN records included): the probability sampled at each point's
             projected pixel, NaN for points that do not project into the image (behind the
-            camera, outside the field of view, or non-finite).
+            camera, outside the field of view, or non-finite) and for points hidden behind
+            nearer ones on the same pixel (the z-buffer of the LiDAR input's occlusion test:
+            only the visible point samples the probability).
         threshold: the decision threshold that goes with this network (the best-F1 threshold
             the eval stage stored in the checkpoint, else 0.5).
         points_in_view: how many scan points project into the image (0 still gives a

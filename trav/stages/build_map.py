@@ -187,8 +187,20 @@ def score(layers: dict[str, np.ndarray], gt: np.ndarray, threshold: float, accs:
         accs[name].update(np.where(ok, (v >= threshold).astype(np.uint8), 0), np.where(ok, gt, 255))
 
 
+def semantic_source(from_png: int, from_network: int) -> str:
+    """Where a sequence's semantic layer came from, for the figure: the predictor run by the
+    map (``network``), ``predict``-stage PNGs (``prediction PNGs``: any source, e.g.
+    ``map.predictions=DIR``), both, or nothing (``none``)."""
+    if from_png and from_network:
+        return "PNGs + network"
+    return "prediction PNGs" if from_png else "network" if from_network else "none"
+
+
 def map_figure(layers: dict, origin, resolution: float, traj: np.ndarray, path: Path, title: str,
-               gt: np.ndarray | None = None) -> None:
+               gt: np.ndarray | None = None, source: str = "network") -> None:
+    """Top-down panels (elevation, geometric, semantic, fused, BEV GT where given), north up,
+    world metres, the driven trajectory in blue (a dot at its end); ``source`` names where the
+    semantic layer came from (:func:`semantic_source`)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -199,24 +211,32 @@ def map_figure(layers: dict, origin, resolution: float, traj: np.ndarray, path: 
     H, W = layers["trav"].shape
     ext = (origin[0], origin[0] + W * resolution, origin[1], origin[1] + H * resolution)
     panels = [("elevation (m)", layers["elevation"], "terrain", None), ("geometric traversability", layers["geo_trav"], "RdYlGn", (0, 1)),
-              ("semantic traversability (network)", layers["sem_trav"], "RdYlGn", (0, 1)),
+              (f"semantic traversability ({source})", layers["sem_trav"], "RdYlGn", (0, 1)),
               ("fused traversability", layers["trav"], "RdYlGn", (0, 1))]
     if gt is not None:
         panels.append(("BEV ground truth", np.where(gt == 255, np.nan, gt.astype(np.float32)), "RdYlGn", (0, 1)))
-    fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels), 3.4), squeeze=False)
+    fig, axes = plt.subplots(1, len(panels), figsize=(3.9 * len(panels) + 1.0, 3.6), squeeze=False,
+                             sharex=True, sharey=True, layout="constrained")
+    ims = []
     for ax, (name, img, cmap, lim) in zip(axes[0], panels, strict=True):
         cm = plt.get_cmap(cmap).with_extremes(bad="0.85")  # unknown: light grey
         kw = {"vmin": lim[0], "vmax": lim[1]} if lim else {}
-        im = ax.imshow(np.ma.masked_invalid(img), origin="lower", extent=ext, cmap=cm, interpolation="nearest", **kw)
+        ims.append(ax.imshow(np.ma.masked_invalid(img), origin="lower", extent=ext, cmap=cm,
+                             interpolation="nearest", **kw))
         if len(traj):
-            ax.plot(traj[:, 0], traj[:, 1], "-", color="royalblue", lw=1.6)
+            ax.plot(traj[:, 0], traj[:, 1], "-", color="royalblue", lw=1.6, label="driven trajectory")
             ax.plot(traj[-1, 0], traj[-1, 1], "o", color="royalblue", ms=4)
         ax.set_title(name, fontsize=9)
         ax.set_xlabel("world x (m)")
         ax.set_aspect("equal")
-        fig.colorbar(im, ax=ax, fraction=0.046)
     axes[0][0].set_ylabel("world y (m)")
-    fig.suptitle(title)
+    fig.colorbar(ims[0], ax=axes[0][0], fraction=0.046, label="elevation (m)")
+    # one scale for every traversability panel: 1 traversable (green), 0 not (red)
+    fig.colorbar(ims[1], ax=list(axes[0][1:]), fraction=0.046 / (len(panels) - 1), pad=0.01,
+                 label="traversability (1: traversable)")
+    if len(traj):
+        axes[0][0].legend(loc="lower left", fontsize=7, framealpha=0.8)
+    fig.suptitle(f"{title}; grey: not observed")
     save_figure(fig, path)
 
 
@@ -241,6 +261,7 @@ def run_map(ctx: RunContext) -> dict[str, float]:
         tmap = TraversabilityMap(**map_kwargs(ctx))
         mosaic = Mosaic(tmap, _base_xy(seq))
         seq_frames = 0
+        png0, net0 = preds.from_png, preds.from_network
         for i in tqdm(range(len(seq)), desc=f"map {seq.name}", unit="frame"):
             if not valid[i]:
                 skipped += 1
@@ -270,7 +291,8 @@ def run_map(ctx: RunContext) -> dict[str, float]:
             gt = synthetic_bev_gt(ds, seq.name, mosaic.origin, mosaic.resolution, mosaic.layers["trav"].shape)
             score(mosaic.layers, gt, preds.threshold, accs)
         map_figure(mosaic.layers, mosaic.origin, mosaic.resolution, traj, ctx.figures_dir / f"map_{seq.name}.png",
-                   f"traversability map: {seq.name} ({seq_frames} frames)", gt)
+                   f"traversability map: {seq.name} ({seq_frames} frames)", gt,
+                   semantic_source(preds.from_png - png0, preds.from_network - net0))
     m = {"map/sequences": float(n_seq), "map/frames": float(frames), "map/skipped_no_pose": float(skipped),
          "map/recentres": float(recentres), "map/frames_from_png": float(preds.from_png),
          "map/frames_from_network": float(preds.from_network), "map/threshold": preds.threshold}

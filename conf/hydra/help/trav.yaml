@@ -8,6 +8,11 @@ header: |
     python -m trav.run dataset=synthetic dataset.kind=urban
     python -m trav.run --cfg job --resolve               # print the composed config (paths resolved)
     python -m trav.run trainer.fast_dev_run=true         # smoke run: one batch in every stage
+    python -m trav.run stages=[predict,map] predict.checkpoint=CKPT dataset=folder dataset.root=DRIVE
+                                                         # deploy: predictions (no GT, no poses), then the map (poses)
+    python -m trav.tools.export CKPT net.onnx --format onnx   # a self-contained network file
+
+  Stages (stages=[...], run in this order): inspect | label | train | eval | predict | map
 footer: |
   Outputs go to Hydra's run dir (hydra.run.dir=DIR): config.yaml, metrics.json, figures/, logs/.
   Errors are one line; HYDRA_FULL_ERROR=1 shows the traceback. threads=N sets CPU threads (default auto).
