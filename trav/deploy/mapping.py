@@ -140,11 +140,16 @@ class TraversabilityMap:
             self._geo.fill_(float("nan"))
             self.recentres += 1
             return
-        self._scratch.copy_(self._state)
-        self._state.zero_()
-        # new cell (i, j) is old cell (i + dy, j + dx)
-        self._state[:, max(0, -dy) : n - max(0, dy), max(0, -dx) : n - max(0, dx)] = \
-            self._scratch[:, max(0, dy) : n - max(0, -dy), max(0, dx) : n - max(0, -dx)]
+        # new cell (i, j) is old cell (i + dy, j + dx): copy the overlap into the scratch grid,
+        # zero only the strips that entered the grid, and swap the two (one pass, no new grid)
+        new, old = self._scratch, self._state
+        i0, i1, j0, j1 = max(0, -dy), n - max(0, dy), max(0, -dx), n - max(0, dx)
+        new[:, i0:i1, j0:j1] = old[:, max(0, dy) : n - max(0, -dy), max(0, dx) : n - max(0, -dx)]
+        new[:, :i0].zero_()
+        new[:, i1:].zero_()
+        new[:, i0:i1, :j0].zero_()
+        new[:, i0:i1, j1:].zero_()
+        self._state, self._scratch = new, old
 
     # ---- the update ---------------------------------------------------------------------------
 

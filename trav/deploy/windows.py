@@ -8,18 +8,28 @@ import torch
 import torch.nn.functional as F
 
 
+def _max_run(x: torch.Tensor, k: int, dim: int, n: int) -> torch.Tensor:
+    """Max over ``k`` consecutive entries along ``dim`` (``n`` outputs), by doubling: windows of
+    1, 2, 4, ... entries, then the largest power of two twice, overlapping (max is exact, so
+    this equals the k-step scan with ``log2 k + 1`` passes instead of ``k - 1``)."""
+    run, w = x, 1
+    while 2 * w <= k:
+        m = run.shape[dim] - w
+        run = torch.maximum(run.narrow(dim, 0, m), run.narrow(dim, w, m))
+        w *= 2
+    if w == k:
+        return run.narrow(dim, 0, n)
+    return torch.maximum(run.narrow(dim, 0, n), run.narrow(dim, k - w, n))
+
+
 def window_max(x: torch.Tensor, k: int) -> torch.Tensor:
     """(C, n, n) -> (C, n, n): max over the k x k window centred on each cell (-inf outside), as
-    two separable passes of shifted slices (a k x k max_pool2d is ~20x slower on one CPU core)."""
+    two separable passes (a k x k max_pool2d is ~20x slower on one CPU core), each by doubling
+    (:func:`_max_run`)."""
     n, p = x.shape[-1], k // 2
     xp = F.pad(x, (p, p, p, p), value=float("-inf"))
-    rows = xp[:, :, 0:n].clone()
-    for d in range(1, k):
-        torch.maximum(rows, xp[:, :, d : d + n], out=rows)
-    out = rows[:, 0:n].clone()
-    for d in range(1, k):
-        torch.maximum(out, rows[:, d : d + n], out=out)
-    return out
+    rows = _max_run(xp, k, 2, n)
+    return _max_run(rows, k, 1, n).contiguous()
 
 
 def window_moments(v: torch.Tensor, e: torch.Tensor, k: int) -> torch.Tensor:
@@ -30,20 +40,23 @@ def window_moments(v: torch.Tensor, e: torch.Tensor, k: int) -> torch.Tensor:
     n, p = v.shape[0], k // 2
     f = F.pad(torch.stack([v, e]), (p, p, p, p))  # (2, n+2p, n+2p)
     # row pass: r1 = sum (v, e), rx = sum dx (v, e), rxx = sum dx^2 v   (in-place adds, no temps)
-    r1 = torch.zeros(2, n + 2 * p, n, device=v.device, dtype=v.dtype)
-    rx, rxx = torch.zeros_like(r1), torch.zeros_like(r1[0])
-    for d in range(-p, p + 1):
+    # the first term initialises each sum (0 + x and 0 + d x round exactly as x and d x)
+    first = f[:, :, 0:n]
+    r1 = first.clone()
+    rx = first * float(-p) if p else torch.zeros_like(r1)
+    rxx = first[0] * float(p * p) if p else torch.zeros_like(r1[0])
+    for d in range(-p + 1, p + 1):
         sl = f[:, :, d + p : d + p + n]
         r1.add_(sl)
         if d:
             rx.add_(sl, alpha=d)
             rxx.add_(sl[0], alpha=d * d)
     rows = torch.cat([r1[:1], rx[:1], rxx[None], r1[1:], rx[1:]])  # v, v dx, v dx^2, e, e dx
-    c1 = torch.zeros(5, n, n, device=v.device, dtype=v.dtype)  # column weight 1
-    cy = torch.zeros(3, n, n, device=v.device, dtype=v.dtype)  # weight dy on v, v dx, e
-    cyy = torch.zeros(n, n, device=v.device, dtype=v.dtype)  # weight dy^2 on v
     sel = rows[[0, 1, 3]]
-    for d in range(-p, p + 1):
+    c1 = rows[:, 0:n].clone()  # column weight 1
+    cy = sel[:, 0:n] * float(-p) if p else torch.zeros_like(c1[:3])  # weight dy on v, v dx, e
+    cyy = rows[0, 0:n] * float(p * p) if p else torch.zeros_like(c1[0])  # weight dy^2 on v
+    for d in range(-p + 1, p + 1):
         c1.add_(rows[:, d + p : d + p + n])
         if d:
             cy.add_(sel[:, d + p : d + p + n], alpha=d)
