@@ -141,7 +141,8 @@ class TraversabilityMap:
             self.recentres += 1
             return
         # new cell (i, j) is old cell (i + dy, j + dx): copy the overlap into the scratch grid,
-        # zero only the strips that entered the grid, and swap the two (one pass, no new grid)
+        # zero only the strips that entered the grid, copy it back (no new grid, and _state
+        # stays the same tensor)
         new, old = self._scratch, self._state
         i0, i1, j0, j1 = max(0, -dy), n - max(0, dy), max(0, -dx), n - max(0, dx)
         new[:, i0:i1, j0:j1] = old[:, max(0, dy) : n - max(0, -dy), max(0, dx) : n - max(0, -dx)]
@@ -149,7 +150,7 @@ class TraversabilityMap:
         new[:, i1:].zero_()
         new[:, i0:i1, :j0].zero_()
         new[:, i0:i1, j1:].zero_()
-        self._state, self._scratch = new, old
+        old.copy_(new)
 
     # ---- the update ---------------------------------------------------------------------------
 
