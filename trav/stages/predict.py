@@ -82,16 +82,14 @@ def predict_figure(image: np.ndarray, prob: np.ndarray, threshold: float, path: 
     from trav.viz import save_figure
 
     H, W = prob.shape
-    fig, axes = plt.subplots(1, 3, figsize=(15, 15 * H / W / 3 + 0.8))
+    fig, axes = plt.subplots(1, 3, figsize=(15, 15 * H / W / 3 + 0.8), layout="constrained")
     axes[0].imshow(image)
     axes[0].set_title("image")
-    from mpl_toolkits.axes_grid1 import make_axes_locatable
-
     im = axes[1].imshow(prob, vmin=0, vmax=1, cmap="RdYlGn")
     axes[1].set_title("traversability probability")
-    fig.colorbar(im, cax=make_axes_locatable(axes[1]).append_axes("right", size="4%", pad=0.05))
+    fig.colorbar(im, ax=axes[1], fraction=0.04, pad=0.02)
     axes[2].imshow(overlay(image, prob, threshold))
-    axes[2].set_title(f"traversable at threshold {threshold:.2f}")
+    axes[2].set_title(f"green: traversable (probability >= {threshold:.2f}), red: not")
     for a in axes:
         a.axis("off")
     fig.suptitle(title)
