@@ -1,0 +1,98 @@
+"""The evaluation protocol (paper Sec. IV-B: every metric at the best-F1 threshold) against
+hand-computed values and a brute-force sweep of every threshold, on scores where the rules
+disagree (noisy, overlapping classes; the best-accuracy threshold is not the best-F1 one)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from trav.metrics import BestF1Accumulator, best_f1_metrics, confusion_metrics
+
+# ten scores at bin centres (bins = 10), five positives among them, GT 255 ignored
+SCORES = np.array([0.05, 0.15, 0.25, 0.35, 0.45, 0.55, 0.65, 0.75, 0.85, 0.95, 0.5, 0.99])
+GT = np.array([0, 1, 0, 0, 1, 0, 1, 1, 0, 1, 255, 255], np.uint8)
+
+
+def test_best_f1_by_hand():
+    # predict traversable for s >= t; per threshold t = k/10 the F1 = 2TP / (2TP + FP + FN):
+    #   t 0.0 10/15, 0.1 10/14, 0.2 8/13, 0.3 8/12, 0.4 8/11, 0.5 6/10, 0.6 6/9, 0.7 4/8,
+    #   0.8 2/7, 0.9 2/6 -> best at t = 0.4: TP 4 (0.45 0.65 0.75 0.95), FP 2 (0.55 0.85),
+    #   FN 1 (0.15), TN 3 (0.05 0.25 0.35)
+    m = best_f1_metrics(SCORES, GT, bins=10)
+    assert m["threshold"] == pytest.approx(0.4)
+    assert m["f1"] == pytest.approx(8 / 11)
+    assert m["iou"] == pytest.approx(4 / 7)            # TP / (TP + FP + FN)
+    assert m["fpr"] == pytest.approx(2 / 5)            # FP / (FP + TN)
+    assert m["fnr"] == pytest.approx(1 / 5)            # FN / (FN + TP)
+    assert m["precision"] == pytest.approx(4 / 6) and m["recall"] == pytest.approx(4 / 5)
+    # AP = sum over the positives, by falling score, of (1/5) x precision at that score:
+    # 0.95: 1/1, 0.75: 2/3, 0.65: 3/4, 0.45: 4/6, 0.15: 5/9
+    assert m["ap"] == pytest.approx((1 + 2 / 3 + 3 / 4 + 4 / 6 + 5 / 9) / 5)
+
+
+def brute_force(scores: np.ndarray, gt: np.ndarray, thresholds: np.ndarray) -> tuple[int, dict]:
+    """Index of the first threshold with the highest F1 of ``scores >= t``, and its counts."""
+    keep = gt != 255
+    s, y = scores[keep], gt[keep] == 1
+    best, best_k, counts = -1.0, -1, {}
+    for k, t in enumerate(thresholds):
+        p = s >= t
+        tp, fp = int(np.sum(p & y)), int(np.sum(p & ~y))
+        fn, tn = int(np.sum(~p & y)), int(np.sum(~p & ~y))
+        f1 = 2 * tp / (2 * tp + fp + fn) if tp else 0.0
+        if f1 > best:
+            best, best_k, counts = f1, k, {"tp": tp, "fp": fp, "fn": fn, "tn": tn, "f1": f1}
+    return best_k, counts
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_best_f1_equals_a_brute_force_sweep_on_noisy_scores(seed):
+    rng = np.random.default_rng(seed)
+    bins, n = 50, 3000
+    y = (rng.random(n) < 0.3).astype(np.uint8)
+    # overlapping classes; scores on bin centres so "bin >= k" and "s >= k / bins" agree exactly
+    raw = np.clip(0.25 * y + 0.75 * rng.random(n) ** (1.0 + y), 0.0, 0.999)
+    s = (np.floor(raw * bins) + 0.5) / bins
+    y[rng.random(n) < 0.05] = 255
+    thresholds = np.arange(bins) / bins
+    k, c = brute_force(s, y, thresholds)
+    # the data must tell the rules apart: accuracy's best threshold is elsewhere
+    keep = y != 255
+    acc = [np.mean((s[keep] >= t) == (y[keep] == 1)) for t in thresholds]
+    assert int(np.argmax(acc)) != k
+    m = best_f1_metrics(s, y, bins=bins)
+    assert m["threshold"] == pytest.approx(thresholds[k])
+    assert m["f1"] == pytest.approx(c["f1"])
+    tp, fp, fn, tn = c["tp"], c["fp"], c["fn"], c["tn"]
+    assert m["iou"] == pytest.approx(tp / (tp + fp + fn))
+    assert m["fpr"] == pytest.approx(fp / (fp + tn))
+    assert m["fnr"] == pytest.approx(fn / (fn + tp))
+    assert m["precision"] == pytest.approx(tp / (tp + fp))
+    assert m["recall"] == pytest.approx(tp / (tp + fn))
+    # the reported threshold reproduces the reported metrics when applied as a hard label
+    hard = confusion_metrics(*[float(v) for v in _counts(s[keep] >= m["threshold"], y[keep] == 1)])
+    for key in ("iou", "fpr", "fnr", "f1"):
+        assert hard[key] == pytest.approx(m[key]), key
+
+
+def _counts(p: np.ndarray, y: np.ndarray):
+    return np.sum(p & y), np.sum(p & ~y), np.sum(~p & y), np.sum(~p & ~y)
+
+
+def test_threshold_range_and_frames_stream():
+    """lo/hi map the bins onto any score range; frames accumulate as one pool of pixels."""
+    acc = BestF1Accumulator(bins=10, lo=-1.0, hi=1.0)
+    s2 = SCORES * 2 - 1  # the hand example on [-1, 1]
+    acc.update(s2[:5], GT[:5])
+    acc.update(s2[5:], GT[5:])
+    m = acc.compute()
+    assert m["threshold"] == pytest.approx(0.4 * 2 - 1) and m["f1"] == pytest.approx(8 / 11)
+
+
+def test_confusion_metrics_by_hand_and_when_undefined():
+    m = confusion_metrics(tp=6, fp=2, fn=3, tn=9)
+    assert m == pytest.approx({"iou": 6 / 11, "fpr": 2 / 11, "fnr": 3 / 9, "f1": 12 / 17,
+                               "precision": 6 / 8, "recall": 6 / 9})
+    z = confusion_metrics(0, 0, 0, 0)
+    assert all(v == 0.0 for v in z.values())

@@ -1,0 +1,141 @@
+"""The training rules against values computed by hand: the refined loss on a 4x4 example
+(Lovász term, sparse BCE term, their weight lambda_s) and the rasterisation of conflicting
+sparse LiDAR labels (a 0 wins over a 1 in the same pixel)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import torch
+from hydra import compose, initialize_config_dir
+
+from trav.datasets.datamodule import rasterise_sparse
+from trav.losses.refined import RefinedLoss, sparse_bce
+from trav.registry import LOSSES
+from trav.run import CONF_DIR
+
+I = 255  # noqa: E741  (the ignore value)
+# float32 logits, as the network gives: the hand values below hold to ~1e-7
+
+
+def four_by_four():
+    """One 4x4 image. dense_masked: 12 labelled pixels (6 ones, 6 zeros), 4 ignored. Logits
+    are +-2 (confidently right) except two mistakes: A (label 1, logit -0.5) and B (label 0,
+    logit 0). Sparse LiDAR labels on three pixels: a right 1 (logit 2), a right 0 (logit -2)
+    and B's pixel, labelled 0."""
+    y = np.array([[1, 1, 1, I],
+                  [1, 1, 1, I],     # A = (1, 2): label 1, logit -0.5
+                  [0, 0, 0, I],     # B = (2, 2): label 0, logit 0
+                  [0, 0, 0, I]])
+    logits = np.where(y == 1, 2.0, -2.0)
+    logits[1, 2], logits[2, 2] = -0.5, 0.0
+    logits[:, 3] = 7.0  # ignored column: any value
+    sparse = np.full((4, 4), I)
+    sparse[0, 0], sparse[3, 0], sparse[2, 2] = 1, 0, 0
+    # dense (unmasked) differs from dense_masked on the ignored column: the refined loss must
+    # read dense_masked
+    dense = y.copy()
+    dense[:, 3] = 0
+    t = lambda a, dt: torch.tensor(a, dtype=dt)[None]  # noqa: E731
+    return t(logits, torch.float32)[:, None], {
+        "dense": t(dense, torch.uint8), "dense_masked": t(y, torch.uint8), "sparse": t(sparse, torch.uint8)}
+
+
+# Hand computation (Berman et al.: sort the hinge errors max(0, 1 - s y), y in {-1, +1},
+# decreasingly; weight each by the increment of Delta_J(M) = |M| / |{y=1} u M|):
+#   hinge errors: A 1 - (-0.5)(+1) = 1.5, B 1 - (0)(-1) = 1.0, the ten others 1 - 2 = -1 -> 0
+#   Delta_J({A}) = 1/6 (A is one of the 6 positives), Delta_J({A, B}) = 2/7
+LOVASZ = 1.5 * (1 / 6) + 1.0 * (2 / 7 - 1 / 6)                         # = 0.369047...
+# BCE with logits: -log sigmoid(2) for the right 1, -log(1 - sigmoid(-2)) for the right 0
+# (both log(1 + e^-2)), log 2 for B (logit 0, label 0); mean over the 3 labelled pixels
+SPARSE_CE = (2 * math.log1p(math.exp(-2.0)) + math.log(2.0)) / 3       # = 0.315668...
+
+
+def test_refined_loss_by_hand():
+    logits, batch = four_by_four()
+    total, parts = RefinedLoss()(logits, batch)  # the code's default lambda_s
+    assert parts["lovasz"].item() == pytest.approx(LOVASZ, abs=1e-6)
+    assert parts["sparse_ce"].item() == pytest.approx(SPARSE_CE, abs=1e-6)
+    # "lambda_s = 0.4"
+    assert total.item() == pytest.approx(LOVASZ + 0.4 * SPARSE_CE, abs=1e-6)  # 0.495314...
+
+
+def test_refined_loss_from_the_config_by_hand():
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        cfg = compose(config_name="config")
+    from omegaconf import OmegaConf
+
+    loss = LOSSES.build(OmegaConf.to_container(cfg.loss, resolve=True))
+    logits, batch = four_by_four()
+    assert loss(logits, batch)[0].item() == pytest.approx(LOVASZ + 0.4 * SPARSE_CE, abs=1e-6)
+
+
+@pytest.mark.parametrize("lambda_s", [0.0, 0.4, 1.0, 2.5])
+def test_lambda_s_weighs_only_the_sparse_term(lambda_s):
+    logits, batch = four_by_four()
+    total, parts = LOSSES.build({"name": "refined", "lambda_s": lambda_s})(logits, batch)
+    assert total.item() == pytest.approx(LOVASZ + lambda_s * SPARSE_CE, abs=1e-6)
+    assert parts["lovasz"].item() == pytest.approx(LOVASZ, abs=1e-6)
+
+
+def test_sparse_ce_target_direction():
+    """A logit that agrees with its sparse label costs less than one that disagrees; the
+    gradient pushes the logit towards the label."""
+    logits, batch = four_by_four()
+    logits = logits.clone().requires_grad_(True)
+    ce = sparse_bce(logits, batch["sparse"])
+    ce.backward()
+    g = logits.grad[0, 0]  # d mean BCE / d logit = (sigmoid(logit) - label) / 3
+    assert g[2, 2].item() == pytest.approx((1 / (1 + math.exp(0.0)) - 0.0) / 3, abs=1e-6)  # B: up costs
+    assert g[0, 0].item() == pytest.approx((1 / (1 + math.exp(-2.0)) - 1.0) / 3, abs=1e-6)  # < 0
+    assert g[3, 0].item() == pytest.approx(1 / (1 + math.exp(2.0)) / 3, abs=1e-6)           # > 0
+    assert (g[batch["sparse"][0] == I] == 0).all()
+
+
+def test_lovasz_dense_ablation_by_hand():
+    """w/o refined loss: the Lovász hinge on the unmasked dense label, no CE. Column 3 is now
+    labelled 0 with logit 7: four more mistakes with hinge error 1 + 7 = 8, sorted first."""
+    logits, batch = four_by_four()
+    total, parts = LOSSES.build({"name": "lovasz_dense"})(logits, batch)
+    # errors sorted: 8, 8, 8, 8 (negatives, |M| = 1..4 over |{y=1} u M| = 6 + |M|), then
+    # A 1.5 (a positive: 5 / 10), then B 1.0 (6 / 11)
+    d = [0.0, 1 / 7, 2 / 8, 3 / 9, 4 / 10, 5 / 10, 6 / 11]
+    errors = [8.0, 8.0, 8.0, 8.0, 1.5, 1.0]
+    expect = sum(e * (d[i + 1] - d[i]) for i, e in enumerate(errors))
+    assert total.item() == pytest.approx(expect, abs=1e-6) and set(parts) == {"lovasz"}
+
+
+# -- rasterisation of the sparse label ------------------------------------------------------
+
+def test_conflicting_sparse_labels_a_zero_wins():
+    # four points of a 40 x 20 image -> a 4 x 2 map (scale 0.1): three pairs share a pixel
+    uv = np.array([[1.0, 1.0], [9.9, 9.9],      # pixel (0, 0): a 1 then a 0
+                   [15.0, 2.0], [12.0, 8.0],    # pixel (v 0, u 1): a 0 then a 1
+                   [25.0, 15.0], [29.0, 11.0],  # pixel (1, 2): two 1s
+                   [35.0, 5.0]])                # pixel (0, 3): one 0
+    lab = np.array([1, 0, 0, 1, 1, 1, 0], np.uint8)
+    out = rasterise_sparse(uv, lab, (2, 4), (0.1, 0.1))
+    expect = np.array([[0, 0, I, 0],
+                       [I, I, 1, I]], np.uint8)
+    np.testing.assert_array_equal(out, expect)
+    # the order of the points does not matter
+    for perm in ([6, 5, 4, 3, 2, 1, 0], [1, 0, 3, 2, 5, 4, 6], [3, 0, 6, 2, 5, 1, 4]):
+        np.testing.assert_array_equal(rasterise_sparse(uv[perm], lab[perm], (2, 4), (0.1, 0.1)), expect)
+
+
+def test_many_ones_do_not_outvote_one_zero():
+    uv = np.array([[0.2, 0.3]] * 9 + [[0.7, 0.1]], np.float32)
+    lab = np.array([1] * 9 + [0], np.uint8)
+    assert rasterise_sparse(uv, lab, (3, 3), (1.0, 1.0))[0, 0] == 0
+    assert rasterise_sparse(uv[:9], lab[:9], (3, 3), (1.0, 1.0))[0, 0] == 1
+
+
+def test_rasterise_scales_floors_and_clips():
+    uv = np.array([[0.0, 0.0], [199.9, 99.9], [250.0, -5.0], [99.0, 49.0]])
+    lab = np.array([1, 0, 1, 0], np.uint8)
+    out = rasterise_sparse(uv, lab, (10, 20), (0.1, 0.1))  # 200 x 100 image -> 20 x 10 map
+    assert out[0, 0] == 1 and out[9, 19] == 0 and out[0, 19] == 1 and out[4, 9] == 0
+    assert (out != I).sum() == 4
+    assert (rasterise_sparse(np.zeros((0, 2)), np.zeros(0, np.uint8), (2, 3), (1, 1)) == I).all()
