@@ -1,0 +1,209 @@
+"""Mutation check of the method's core modules: does the fast suite notice a wrong method?
+
+Run from the repository root (slow: not part of CI; on a shared machine prefix
+``nice -n 19 env OMP_NUM_THREADS=1``)::
+
+    python bench/mutation.py                         # every module in [tool.mutmut], one at a time
+    python bench/mutation.py --module trav/metrics.py --module trav/losses/refined.py
+    python bench/mutation.py --report                # survivors per module of the last runs only
+    python bench/mutation.py --planted               # the hand-planted bugs of issue 14 (minutes)
+    python bench/mutation.py --planted --baseline    # ... against the suite before issue 14's tests
+
+The mutation tool is mutmut (configured in ``pyproject.toml`` under ``[tool.mutmut]``): it
+copies the package into ``mutants/``, plants one small change per mutant (an operator, a
+constant, a dropped argument, ...) and runs the tests that reach the changed function; a
+mutant that no test fails "survives". This script runs mutmut one module at a time (its
+mutant-name globs), then prints one table: per module, mutants killed / survived / other, the
+score (killed / (killed + survived)) and the surviving mutants' names. ``mutmut show NAME``
+prints a survivor's diff. Survivors that cannot change behaviour (equivalent mutants) are
+listed with the reason in ``docs/mutation.md``.
+
+``--planted`` is a short, independent check: it plants each bug of :mod:`bench.planted` in a
+temporary copy of the repository (the working tree is never modified), runs the tests named
+for it, and prints whether they caught it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+from collections import defaultdict
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+COPY = ("trav", "conf", "tests", "experiments", "bench", "pyproject.toml")
+
+
+def _env() -> dict[str, str]:
+    env = dict(os.environ)
+    for k, v in {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "HF_HUB_OFFLINE": "1",
+                 "WANDB_MODE": "disabled", "MPLBACKEND": "Agg"}.items():
+        env.setdefault(k, v)
+    env.setdefault("TRAV_CACHE_DIR", str(Path(tempfile.gettempdir()) / "trav-cache-mutation"))
+    return env
+
+
+# -- mutmut, one module at a time ----------------------------------------------------------
+
+# mutmut's statuses; "timeout" counts as killed (the mutant made a test hang), as mutmut does
+KILLED = ("killed", "timeout", "caught by type check")
+
+
+def configured_modules() -> list[str]:
+    """Dotted names of the modules ``[tool.mutmut] only_mutate`` selects (pyproject.toml)."""
+    try:
+        import tomllib
+    except ModuleNotFoundError:  # Python 3.10
+        import tomli as tomllib
+    cfg = tomllib.loads((REPO / "pyproject.toml").read_text())["tool"]["mutmut"]
+    files = sorted({p for pat in cfg["only_mutate"] for p in REPO.glob(pat) if p.suffix == ".py"})
+    return [".".join(p.relative_to(REPO).with_suffix("").parts) for p in files
+            if p.name != "__init__.py"]  # the packages' __init__ files only re-export
+
+
+def equivalent_mutants() -> dict[str, str]:
+    """Mutant name -> reason, from the ``| `name` | reason |`` rows of docs/mutation.md."""
+    doc = REPO / "docs" / "mutation.md"
+    out = {}
+    for line in doc.read_text().splitlines() if doc.is_file() else []:
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if line.startswith("| `") and len(cells) >= 2 and "__mutmut_" in cells[0]:
+            out[cells[0].strip("`")] = cells[1]
+    return out
+
+
+def mutmut_results() -> dict[str, dict[str, list[str]]]:
+    """module -> status -> mutant names, from ``mutmut results --all true``."""
+    proc = subprocess.run([sys.executable, "-m", "mutmut", "results", "--all", "true"], cwd=REPO,
+                          env=_env(), capture_output=True, text=True, check=True)
+    out: dict[str, dict[str, list[str]]] = defaultdict(lambda: defaultdict(list))
+    for line in proc.stdout.splitlines():
+        name, sep, status = line.strip().rpartition(": ")
+        if sep and "__mutmut_" in name:
+            module = name.split("__mutmut_")[0].rsplit(".x", 1)[0]
+            out[module][status].append(name)
+    return out
+
+
+def print_report(modules: list[str]) -> None:
+    res, eq = mutmut_results(), equivalent_mutants()
+    print("| module | mutants | killed | survived | of which equivalent | no tests | other | score |")
+    print("|---|---|---|---|---|---|---|---|")
+    tot = defaultdict(int)
+    listing = []
+    for mod in modules:
+        st = res.get(mod, {})
+        n = sum(len(v) for v in st.values())
+        if n == 0:
+            print(f"| {mod} | not run | | | | | | |")
+            continue
+        killed = sum(len(st.get(k, [])) for k in KILLED)
+        surv = sorted(st.get("survived", []))
+        notests = sorted(st.get("no tests", []))
+        other = n - killed - len(surv) - len(notests)
+        equiv = [m for m in surv + notests if m in eq]
+        score = killed / max(1, n - other)
+        print(f"| {mod} | {n} | {killed} | {len(surv)} | {len(equiv)} | {len(notests)} | {other} | "
+              f"{100 * score:.1f}% |")
+        for k, v in (("mutants", n), ("killed", killed), ("survived", len(surv)),
+                     ("equivalent", len(equiv)), ("no tests", len(notests)), ("other", other)):
+            tot[k] += v
+        listing += [(mod, m, "equivalent" if m in eq else ("no tests" if m in notests else "survived"))
+                    for m in surv + notests]
+    if tot["mutants"]:
+        done = tot["mutants"] - tot["other"]
+        print(f"| **all run** | {tot['mutants']} | {tot['killed']} | {tot['survived']} | "
+              f"{tot['equivalent']} | {tot['no tests']} | {tot['other']} | "
+              f"{100 * tot['killed'] / max(1, done):.1f}% |")
+        print(f"\nscore counting the equivalent survivors as harmless: "
+              f"{100 * (tot['killed'] + tot['equivalent']) / max(1, done):.1f}%")
+    print("\nSurvivors (`python -m mutmut show NAME` prints the diff):")
+    for _mod, m, kind in listing:
+        print(f"  {m}  [{kind}]" + (f"  {eq[m]}" if kind == "equivalent" else ""))
+
+
+def run_mutmut(modules: list[str], max_children: int) -> None:
+    for mod in modules:
+        print(f"== mutmut: {mod}", file=sys.stderr, flush=True)
+        subprocess.run([sys.executable, "-m", "mutmut", "run", "--max-children", str(max_children),
+                        f"{mod}.*"], cwd=REPO, env=_env(), check=False)
+
+
+# -- planted bugs --------------------------------------------------------------------------
+
+def run_planted(baseline: bool = False) -> int:
+    """Plant each bug of bench/planted.py in a fresh copy, run its tests; 1 if one survives.
+    ``baseline``: leave out the tests issue 14 added (what the suite caught before them)."""
+    from bench.planted import EXTRA, PLANTED, RULES
+
+    rows, survived = [], 0
+    ignore = shutil.ignore_patterns("__pycache__", "*.pyc", "mutants", ".pytest_cache")
+    for name, rel, old, new, tests in PLANTED:
+        with tempfile.TemporaryDirectory(prefix="trav-planted-") as tmp:
+            root = Path(tmp)
+            for item in COPY:
+                src = REPO / item
+                if src.is_dir():
+                    shutil.copytree(src, root / item, ignore=ignore)
+                elif src.is_file():
+                    shutil.copy2(src, root / item)
+            for rel_i, old_i, new_i in [(rel, old, new), *EXTRA.get(name, [])]:
+                path = root / rel_i
+                text = path.read_text()
+                if text.count(old_i) != 1:
+                    raise SystemExit(f"bench/planted.py: {old_i!r} occurs {text.count(old_i)} times in "
+                                     f"{rel_i} (must be once); update the planted bug to the current code")
+                path.write_text(text.replace(old_i, new_i))
+            present = [t for t in dict.fromkeys(tests) if (root / t).exists()
+                       and not (baseline and t in RULES)]
+            proc = subprocess.run([sys.executable, "-m", "pytest", "-q", "-x", "-p", "no:cacheprovider",
+                                   *present], cwd=root, env=_env(), capture_output=True, text=True)
+            caught = proc.returncode == 1
+            if proc.returncode not in (0, 1):
+                print(proc.stdout[-3000:], proc.stderr[-3000:], sep="\n", file=sys.stderr)
+                raise SystemExit(f"pytest failed to run for {name!r} (exit {proc.returncode})")
+            first = next((ln for ln in proc.stdout.splitlines() if ln.startswith("FAILED")), "")
+            rows.append((name, "caught" if caught else "SURVIVED", first.removeprefix("FAILED ")[:90]))
+            survived += not caught
+            print(f"{name}: {rows[-1][1]}", file=sys.stderr, flush=True)
+    print("| planted bug | result | first failing test |\n|---|---|---|")
+    for r in rows:
+        print(f"| {r[0]} | {r[1]} | {r[2]} |")
+    print(f"\n{len(rows) - survived} of {len(rows)} planted bugs caught")
+    return int(survived > 0)
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--planted", action="store_true", help="only the hand-planted bugs of issue 14")
+    ap.add_argument("--baseline", action="store_true",
+                    help="with --planted: without the tests issue 14 added")
+    ap.add_argument("--module", action="append", default=[],
+                    help="a module file or dotted name to run (repeatable; default: all configured)")
+    ap.add_argument("--report", action="store_true", help="print the table of the runs so far, run nothing")
+    ap.add_argument("--max-children", type=int, default=1, help="mutmut's parallel workers")
+    args = ap.parse_args()
+    if args.planted:
+        return run_planted(args.baseline)
+    modules = configured_modules()
+    if args.module:
+        wanted = [m.removesuffix(".py").replace("/", ".") for m in args.module]
+        unknown = [m for m in wanted if m not in modules]
+        if unknown:
+            raise SystemExit(f"--module {unknown[0]}: not among [tool.mutmut] only_mutate in "
+                             f"pyproject.toml; choose from {', '.join(modules)}")
+        modules = wanted
+    if not args.report:
+        run_mutmut(modules, args.max_children)
+    print_report(modules)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
