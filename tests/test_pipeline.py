@@ -27,10 +27,12 @@ def _cfg(world: Path, tmp: Path, *overrides: str):
 
 def test_label_train_eval(world: Path, tmp_path: Path):
     out = tmp_path / "run"
-    m = run(_cfg(world, tmp_path, "trainer.max_epochs=1", "train.pretrain_lidar.epochs=1"), out)
-    for k in ("label/iou", "label/f1", "train/loss", "eval/iou", "eval/fpr", "eval/fnr", "eval/ap",
+    # 6 epochs (2 steps each): after 1 the network's AP is within 0.002 of a constant's
+    m = run(_cfg(world, tmp_path, "trainer.max_epochs=6", "train.pretrain_lidar.epochs=1"), out)
+    for k in ("label/iou", "label/f1", "eval/iou", "eval/fpr", "eval/fnr", "eval/ap",
               "eval/f1", "eval/precision", "eval/recall"):
-        assert k in m and 0.0 <= m[k] <= 1.0 or k == "train/loss", k
+        assert k in m and 0.0 <= m[k] <= 1.0, k
+    assert np.isfinite(m["train/loss"]) and m["train/loss"] > 0
     assert m["label/frames_labelled"] == 3 and m["train/frames"] == 3 and m["eval/frames"] == 3
     assert (out / "checkpoints" / "last.ckpt").is_file()
     assert "| dual_stream+refined |" in (out / "eval_table.md").read_text()
@@ -43,6 +45,16 @@ def test_label_train_eval(world: Path, tmp_path: Path):
         px = np.array([int(r[2]) for r in rows if r[1].strip() == gt_kind])
         share = np.array([float(r[3]) / 100 for r in rows if r[1].strip() == gt_kind])
         assert (px * share).sum() / px.sum() == pytest.approx(m[key], abs=2e-3), key
+    # The method beats its parts, by margins chosen from values measured on this world
+    # (2026-12-15, seeds 0/1/2; the labels do not depend on the seed):
+    #   label IoU: ours 0.754, the footprint alone 0.343
+    #   eval AP after 6 epochs: 0.944 / 0.934 / 0.972; a constant predictor's AP is the share of
+    #   traversable GT pixels, 0.8995 (after 1 epoch: 0.902 / 0.916 / 0.953, too close to call)
+    foot = run(_cfg(world, tmp_path, "labeler=footprint", "stages=[label]", "label.figures=0"), tmp_path / "fp")
+    assert m["label/iou"] > foot["label/iou"] + 0.25
+    px = np.array([int(r[2]) for r in rows])
+    base_rate = px[[r[1].strip() == "traversable" for r in rows]].sum() / px.sum()
+    assert m["eval/ap"] > base_rate + 0.015
     figs = {p.name.split("_")[0] for p in (out / "figures").glob("*.png")}
     assert figs == {"label", "eval"}
     assert list((out / "logs").rglob("metrics.csv"))
