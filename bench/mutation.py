@@ -132,14 +132,15 @@ def run_mutmut(modules: list[str], max_children: int) -> None:
     for mod in modules:
         print(f"== mutmut: {mod}", file=sys.stderr, flush=True)
         subprocess.run([sys.executable, "-m", "mutmut", "run", "--max-children", str(max_children),
-                        f"{mod}.*"], cwd=REPO, env=_env(), check=False)
+                        f"{mod}.*"], cwd=REPO, env=_env(), check=False, stdout=sys.stderr)
 
 
 # -- planted bugs --------------------------------------------------------------------------
 
-def run_planted(baseline: bool = False) -> int:
+def run_planted(baseline: bool = False, skip: tuple[str, ...] = ()) -> int:
     """Plant each bug of bench/planted.py in a fresh copy, run its tests; 1 if one survives.
-    ``baseline``: leave out the tests issue 14 added (what the suite caught before them)."""
+    ``baseline``: leave out the tests issue 14 added (what the suite caught before them);
+    ``skip``: test files to leave out (e.g. the slow end-to-end ones, on a busy machine)."""
     from bench.planted import EXTRA, PLANTED, RULES
 
     rows, survived = [], 0
@@ -161,7 +162,7 @@ def run_planted(baseline: bool = False) -> int:
                                      f"{rel_i} (must be once); update the planted bug to the current code")
                 path.write_text(text.replace(old_i, new_i))
             present = [t for t in dict.fromkeys(tests) if (root / t).exists()
-                       and not (baseline and t in RULES)]
+                       and not (baseline and t in RULES) and t not in skip]
             proc = subprocess.run([sys.executable, "-m", "pytest", "-q", "-x", "-p", "no:cacheprovider",
                                    *present], cwd=root, env=_env(), capture_output=True, text=True)
             caught = proc.returncode == 1
@@ -184,13 +185,15 @@ def main() -> int:
     ap.add_argument("--planted", action="store_true", help="only the hand-planted bugs of issue 14")
     ap.add_argument("--baseline", action="store_true",
                     help="with --planted: without the tests issue 14 added")
+    ap.add_argument("--skip", action="append", default=[],
+                    help="with --planted: leave out this test file (repeatable)")
     ap.add_argument("--module", action="append", default=[],
                     help="a module file or dotted name to run (repeatable; default: all configured)")
     ap.add_argument("--report", action="store_true", help="print the table of the runs so far, run nothing")
     ap.add_argument("--max-children", type=int, default=1, help="mutmut's parallel workers")
     args = ap.parse_args()
     if args.planted:
-        return run_planted(args.baseline)
+        return run_planted(args.baseline, tuple(args.skip))
     modules = configured_modules()
     if args.module:
         wanted = [m.removesuffix(".py").replace("/", ".") for m in args.module]
