@@ -137,15 +137,18 @@ def run_mutmut(modules: list[str], max_children: int) -> None:
 
 # -- planted bugs --------------------------------------------------------------------------
 
-def run_planted(baseline: bool = False, skip: tuple[str, ...] = ()) -> int:
+def run_planted(baseline: bool = False, skip: tuple[str, ...] = (), only: str = "") -> int:
     """Plant each bug of bench/planted.py in a fresh copy, run its tests; 1 if one survives.
     ``baseline``: leave out the tests issue 14 added (what the suite caught before them);
-    ``skip``: test files to leave out (e.g. the slow end-to-end ones, on a busy machine)."""
+    ``skip``: test files to leave out (e.g. the slow end-to-end ones, on a busy machine);
+    ``only``: plant only the bugs whose name contains this text."""
     from bench.planted import EXTRA, PLANTED, RULES
 
     rows, survived = [], 0
     ignore = shutil.ignore_patterns("__pycache__", "*.pyc", "mutants", ".pytest_cache")
     for name, rel, old, new, tests in PLANTED:
+        if only and only not in name:
+            continue
         with tempfile.TemporaryDirectory(prefix="trav-planted-") as tmp:
             root = Path(tmp)
             for item in COPY:
@@ -187,13 +190,14 @@ def main() -> int:
                     help="with --planted: without the tests issue 14 added")
     ap.add_argument("--skip", action="append", default=[],
                     help="with --planted: leave out this test file (repeatable)")
+    ap.add_argument("--only", default="", help="with --planted: only the bugs whose name contains this")
     ap.add_argument("--module", action="append", default=[],
                     help="a module file or dotted name to run (repeatable; default: all configured)")
     ap.add_argument("--report", action="store_true", help="print the table of the runs so far, run nothing")
     ap.add_argument("--max-children", type=int, default=1, help="mutmut's parallel workers")
     args = ap.parse_args()
     if args.planted:
-        return run_planted(args.baseline, tuple(args.skip))
+        return run_planted(args.baseline, tuple(args.skip), args.only)
     modules = configured_modules()
     if args.module:
         wanted = [m.removesuffix(".py").replace("/", ".") for m in args.module]

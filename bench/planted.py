@@ -33,8 +33,9 @@ PLANTED: list[tuple[str, str, str, str, list[str]]] = [
     ("best-F1 threshold picked by accuracy", "trav/metrics.py",
      "k = int(np.argmax(f1))", "k = int(np.argmax(tp + tn))", [*RULES, *METRIC_TESTS, *PIPELINE]),
     ("b_g over all points, not the footprint's", "trav/geometry/terrain.py",
-     "v = np.asarray(values, dtype=np.float64)[np.asarray(in_footprint, bool)]",
-     "v = np.asarray(values, dtype=np.float64)", [*RULES, *LABELER_TESTS, *PIPELINE]),
+     "b_step = geometric_baseline(step, in_footprint, tau)",
+     "b_step = geometric_baseline(step, np.ones(len(step), bool), tau)",
+     [*RULES, *LABELER_TESTS, *PIPELINE]),
     ("mean_activation computed as a max", "trav/vision/base.py",
      "return a.mean(axis=1)", "return a.max(axis=1)", [*RULES, *LABELER_TESTS, *VISION_TESTS]),
     ("lambda_a dropped from the M_sem rule", "trav/labelers/ours.py",
@@ -49,4 +50,7 @@ PLANTED: list[tuple[str, str, str, str, list[str]]] = [
 EXTRA: dict[str, list[tuple[str, str, str]]] = {
     "lambda_s 0.4 -> 0.2 (conf and default)": [
         ("trav/losses/refined.py", "lambda_s: float = 0.4,", "lambda_s: float = 0.2,")],
+    "b_g over all points, not the footprint's": [
+        ("trav/geometry/terrain.py", "b_slope = geometric_baseline(slope, in_footprint, tau)",
+         "b_slope = geometric_baseline(slope, np.ones(len(slope), bool), tau)")],
 }
