@@ -96,3 +96,45 @@ def test_confusion_metrics_by_hand_and_when_undefined():
                                "precision": 6 / 8, "recall": 6 / 9})
     z = confusion_metrics(0, 0, 0, 0)
     assert all(v == 0.0 for v in z.values())
+
+
+@pytest.mark.parametrize("range_", [None, (-1.0, 3.0, 40)])
+def test_class_rates_at_the_best_f1_threshold_are_its_recall_and_fpr(range_):
+    """Per-class shares at the best-F1 threshold, weighted by pixels, are exactly the recall
+    (traversable classes) and the FPR (the others), for the defaults (``eval.bins``: 1000 on
+    [0, 1]) and any other range; scores outside the range fall in the end bins."""
+    from trav.metrics import ClassRateAccumulator
+
+    rng = np.random.default_rng(7)
+    classes = rng.integers(0, 4, 20000)
+    gt = np.isin(classes, [0, 1]).astype(np.uint8)
+    if range_ is None:
+        lo, hi = 0.0, 1.0
+        acc, rates = BestF1Accumulator(), ClassRateAccumulator()
+        ref = best_f1_metrics
+    else:
+        lo, hi, bins = range_
+        acc, rates = BestF1Accumulator(bins, lo, hi), ClassRateAccumulator(bins, lo, hi)
+        ref = None
+    span = hi - lo
+    s = lo + span * np.clip(0.3 * gt + 0.7 * rng.random(20000) + rng.normal(0, 0.1, 20000), -0.2, 1.2)
+    acc.update(s, gt)
+    rates.update(s, classes)
+    m = acc.compute()
+    if ref is not None:
+        assert ref(s, gt) == pytest.approx(m)
+    assert lo < m["threshold"] < hi
+    r = rates.rates(m["threshold"])
+    assert sum(n for _, n in r.values()) == 20000
+
+    def weighted(ids):
+        return sum(r[c][0] * r[c][1] for c in ids) / sum(r[c][1] for c in ids)
+
+    assert weighted([0, 1]) == pytest.approx(m["recall"], abs=1e-12)
+    assert weighted([2, 3]) == pytest.approx(m["fpr"], abs=1e-12)
+    # and by hand, at any bin edge: the share of each class's scores at or above it
+    n_bins = 1000 if range_ is None else range_[2]
+    for k in (1, n_bins // 3, n_bins // 2 + 1, n_bins - 1):
+        t = lo + k * span / n_bins
+        for c, (share, _) in rates.rates(t).items():
+            assert share == pytest.approx(np.mean(s[classes == c] >= t), abs=1e-12), (k, c)
