@@ -138,3 +138,37 @@ def test_class_rates_at_the_best_f1_threshold_are_its_recall_and_fpr(range_):
         t = lo + k * span / n_bins
         for c, (share, _) in rates.rates(t).items():
             assert share == pytest.approx(np.mean(s[classes == c] >= t), abs=1e-12), (k, c)
+
+
+def test_hard_label_metrics_by_hand():
+    """Four different confusion counts (TP 3, FP 1, FN 2, TN 4), so swapping any two shows."""
+    from trav.metrics import LabelMetricsAccumulator, binary_label_metrics
+
+    gt = np.array([1, 1, 1, 1, 1, 0, 0, 0, 0, 0, 255], np.uint8)
+    pred = np.array([1, 1, 1, 0, 255, 1, 0, 0, 0, 0, 1], np.uint8)  # 255: abstains, counts as 0
+    want = {"iou": 3 / 6, "fpr": 1 / 5, "fnr": 2 / 5, "f1": 6 / 9, "precision": 3 / 4, "recall": 3 / 5}
+    assert binary_label_metrics(pred, gt) == pytest.approx(want)
+    acc = LabelMetricsAccumulator()
+    acc.update(pred[:5], gt[:5])
+    acc.update(pred[5:], gt[5:])
+    assert acc.compute() == pytest.approx(want)
+
+
+def test_best_f1_over_a_list_of_frames_is_the_pooled_pixels():
+    rng = np.random.default_rng(3)
+    s = [rng.random((4, 5)), rng.random((3, 2)), rng.random((6,))]
+    g = [rng.integers(0, 2, x.shape).astype(np.uint8) for x in s]
+    pooled = best_f1_metrics(np.concatenate([x.ravel() for x in s]),
+                             np.concatenate([x.ravel() for x in g]), bins=50)
+    assert best_f1_metrics(s, g, bins=50) == pytest.approx(pooled)
+    assert best_f1_metrics(iter(s), iter(g), bins=50) == pytest.approx(pooled)
+    with pytest.raises(ValueError):  # a frame without its GT is an error, not silently dropped
+        best_f1_metrics(s, g[:2], bins=50)
+
+
+def test_a_class_with_a_single_pixel_is_reported():
+    from trav.metrics import ClassRateAccumulator
+
+    acc = ClassRateAccumulator(bins=10)
+    acc.update(np.array([[0.05, 0.95, 0.65]]), np.array([[4, 9, 9]]))
+    assert acc.rates(0.5) == {4: (0.0, 1), 9: (1.0, 2)}
