@@ -128,11 +128,16 @@ def print_report(modules: list[str]) -> None:
         print(f"  {m}  [{kind}]" + (f"  {eq[m]}" if kind == "equivalent" else ""))
 
 
-def run_mutmut(modules: list[str], max_children: int) -> None:
-    for mod in modules:
-        print(f"== mutmut: {mod}", file=sys.stderr, flush=True)
+def run_mutmut(modules: list[str], max_children: int, together: bool = False) -> None:
+    """One ``mutmut run`` per module (each starts with a clean run of the selected tests), or
+    with ``together`` one run over all of them (one clean run; mutants still module by module).
+    Results are cached in mutants/: a rerun only checks mutants not yet checked."""
+    groups = [modules] if together else [[m] for m in modules]
+    for group in groups:
+        print(f"== mutmut: {', '.join(group)}", file=sys.stderr, flush=True)
         subprocess.run([sys.executable, "-m", "mutmut", "run", "--max-children", str(max_children),
-                        f"{mod}.*"], cwd=REPO, env=_env(), check=False, stdout=sys.stderr)
+                        *[f"{mod}.*" for mod in group]], cwd=REPO, env=_env(), check=False,
+                       stdout=sys.stderr)
 
 
 # -- planted bugs --------------------------------------------------------------------------
@@ -195,6 +200,8 @@ def main() -> int:
                     help="a module file or dotted name to run (repeatable; default: all configured)")
     ap.add_argument("--report", action="store_true", help="print the table of the runs so far, run nothing")
     ap.add_argument("--max-children", type=int, default=1, help="mutmut's parallel workers")
+    ap.add_argument("--together", action="store_true",
+                    help="one mutmut run over all the chosen modules (saves a clean run per module)")
     args = ap.parse_args()
     if args.planted:
         return run_planted(args.baseline, tuple(args.skip), args.only)
@@ -207,7 +214,7 @@ def main() -> int:
                              f"pyproject.toml; choose from {', '.join(modules)}")
         modules = wanted
     if not args.report:
-        run_mutmut(modules, args.max_children)
+        run_mutmut(modules, args.max_children, args.together)
     print_report(modules)
     return 0
 
