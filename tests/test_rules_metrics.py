@@ -172,3 +172,40 @@ def test_a_class_with_a_single_pixel_is_reported():
     acc = ClassRateAccumulator(bins=10)
     acc.update(np.array([[0.05, 0.95, 0.65]]), np.array([[4, 9, 9]]))
     assert acc.rates(0.5) == {4: (0.0, 1), 9: (1.0, 2)}
+
+
+def test_best_f1_when_the_best_threshold_has_precision_plus_recall_at_most_one():
+    """2 positives in 20: one scored high beside one negative, one scored low. The best F1 is
+    for t in (0.5, 0.95] (P = R = 1/2, F1 = 1/2; the lowest bin edge, 0.6, is reported), not
+    at t = 0 (P = 1/10, R = 1, F1 = 2/11)."""
+    s = np.array([0.95, 0.95, 0.05] + [0.5] * 17)
+    gt = np.array([1, 0, 1] + [0] * 17, np.uint8)
+    m = best_f1_metrics(s, gt, bins=10)
+    assert m["threshold"] == pytest.approx(0.6) and m["f1"] == pytest.approx(0.5)
+    assert (m["precision"], m["recall"]) == pytest.approx((0.5, 0.5))
+    # AP: positive 1 at precision 1/2 (the tie at 0.95 counts both), positive 2 at 2/20
+    assert m["ap"] == pytest.approx((0.5 + 2 / 20) / 2)
+
+
+def test_one_positive_and_no_positive():
+    m = best_f1_metrics(np.array([0.15, 0.75, 0.35]), np.array([0, 1, 0], np.uint8), bins=10)
+    assert m["threshold"] == pytest.approx(0.4) and m["ap"] == pytest.approx(1.0)  # any t in (0.35, 0.75]
+    assert m["iou"] == 1.0 and m["fpr"] == 0.0
+    # no positive GT: nothing to find; every metric is defined (0), the FPR of "all traversable" 1
+    m = best_f1_metrics(np.array([0.15, 0.75, 0.35]), np.zeros(3, np.uint8), bins=10)
+    assert m == pytest.approx({"iou": 0.0, "fpr": 1.0, "fnr": 0.0, "f1": 0.0, "precision": 0.0,
+                               "recall": 0.0, "threshold": 0.0, "ap": 0.0})
+
+
+def test_ratios_with_a_denominator_of_one():
+    m = confusion_metrics(tp=1, fp=0, fn=0, tn=1)
+    assert m == pytest.approx({"iou": 1.0, "fpr": 0.0, "fnr": 0.0, "f1": 1.0, "precision": 1.0, "recall": 1.0})
+    assert confusion_metrics(tp=0, fp=1, fn=1, tn=0)["fpr"] == 1.0
+
+
+def test_bad_gt_error_names_the_values():
+    from trav.metrics import binary_label_metrics
+
+    gt = np.array([0, 1, 2, 3, 4, 5, 6, 7, 255], np.uint8)
+    with pytest.raises(ValueError, match=r"gt must hold 0, 1 or 255; found \[2 3 4 5 6\]$"):
+        binary_label_metrics(np.zeros(9), gt)
