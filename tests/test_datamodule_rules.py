@@ -136,3 +136,28 @@ def test_datamodule_loaders(store_and_seqs, folder_drive: Path):
     assert (batches[0]["dense"] == 255).all()
     assert TravDataModule(seqs, test_seqs, None, frames_kwargs={"image_size": SIZE, "mean": MEAN,
                                                                 "std": STD}).train_set is None
+
+
+def test_training_loader_shuffles_reproducibly_and_evaluation_does_not(store_and_seqs, folder_drive: Path):
+    from torch.utils.data import RandomSampler, SequentialSampler
+
+    from trav.datasets.datamodule import make_loader
+
+    store, seqs = store_and_seqs
+    test_seqs = FolderDataset(root=str(folder_drive)).sequences("test")
+    kw = {"image_size": SIZE, "mean": MEAN, "std": STD}
+    dm = TravDataModule(seqs, test_seqs, store, frames_kwargs=kw)
+    # defaults: training frames augmented, evaluation frames never; batches of 4, no workers
+    assert dm.train_set.augment is True and dm.test_set.augment is False
+    assert TravDataModule(seqs, test_seqs, store, frames_kwargs=kw, augment=False).train_set.augment is False
+    train, test = dm.train_dataloader(), dm.test_dataloader()
+    assert isinstance(train.sampler, RandomSampler) and isinstance(test.sampler, SequentialSampler)
+    assert (train.batch_size, test.batch_size, train.num_workers, test.num_workers) == (4, 4, 0, 0)
+    assert train.drop_last is False and test.drop_last is False
+    # the shuffle order comes from the seed: the same seed, the same order; another, another
+    ds = list(range(40))
+    order = lambda seed: [int(i) for b in make_loader(ds, batch_size=8, shuffle=True, seed=seed) for i in b]  # noqa: E731
+    assert order(0) == order(0) and order(0) != order(1) and sorted(order(0)) == ds
+    default = [int(i) for b in make_loader(ds, batch_size=8, shuffle=True) for i in b]
+    assert default == order(0)
+    assert [int(i) for b in make_loader(ds, batch_size=8, shuffle=False) for i in b] == ds
