@@ -42,7 +42,8 @@ def store_and_seqs(folder_drive: Path, tmp_path: Path):
     seqs = ds.sequences("train")
     store = LabelStore(tmp_path / "labels")
     for i in (0, 2):  # frames 1, 3, 4 stay unlabelled
-        store.save(seqs[0].key(i), LabelResult(_dense(), SPARSE_UV, SPARSE_LAB, {}))
+        # with the frame's input fingerprint, as the label stage saves it (a label without one is stale)
+        store.save(seqs[0].key(i), LabelResult(_dense(), SPARSE_UV, SPARSE_LAB, {}), seqs[0].fingerprint(i))
     return store, seqs
 
 
@@ -109,7 +110,7 @@ def test_crop_keeps_labels_and_lidar_aligned(store_and_seqs):
     still agree pixel for pixel, and LiDAR pixels keep their metric values."""
     store, seqs = store_and_seqs
     frame = seqs[0][0]
-    store.save(seqs[0].key(0), LabelResult(frame.gt.copy(), SPARSE_UV, SPARSE_LAB, {}))
+    store.save(seqs[0].key(0), LabelResult(frame.gt.copy(), SPARSE_UV, SPARSE_LAB, {}), seqs[0].fingerprint(0))
     plain = frames(store, seqs)[0]
     aug = frames(store, seqs, augment=True, crop_scale=(0.5, 0.6), jitter=0.3, seed=1)
     values = set(np.unique(plain["lidar"][2].numpy()).round(4))
