@@ -139,3 +139,78 @@ def test_rasterise_scales_floors_and_clips():
     assert out[0, 0] == 1 and out[9, 19] == 0 and out[0, 19] == 1 and out[4, 9] == 0
     assert (out != I).sum() == 4
     assert (rasterise_sparse(np.zeros((0, 2)), np.zeros(0, np.uint8), (2, 3), (1, 1)) == I).all()
+
+
+# -- losses: the less travelled paths --------------------------------------------------------
+
+def test_lovasz_by_hand_on_one_and_two_pixels_and_empty():
+    from trav.losses.lovasz import lovasz_hinge_flat
+
+    # one positive pixel, logit -0.5: error 1.5, Delta_J({a}) = 1
+    assert lovasz_hinge_flat(torch.tensor([-0.5]), torch.tensor([1])).item() == pytest.approx(1.5)
+    # labels (1, 0), logits (-1, 1): errors 2 and 2; Delta_J 1 then 1 (or 1/2 then 1): 2 either way
+    assert lovasz_hinge_flat(torch.tensor([-1.0, 1.0]), torch.tensor([1, 0])).item() == pytest.approx(2.0)
+    empty = lovasz_hinge_flat(torch.zeros(0), torch.zeros(0))
+    assert empty.item() == 0.0
+    # half precision (autocast) is computed in float32
+    lg = torch.tensor([-0.5, 2.0, 0.0, -2.0])
+    lb = torch.tensor([1, 1, 0, 0])
+    assert lovasz_hinge_flat(lg.half(), lb).item() == pytest.approx(lovasz_hinge_flat(lg, lb).item(), abs=1e-6)
+
+
+def test_lovasz_over_the_whole_batch_is_not_the_mean_per_image():
+    from trav.losses.lovasz import lovasz_hinge, lovasz_hinge_flat
+
+    logits, batch = four_by_four()
+    lg2 = torch.cat([logits, -logits])  # a second image, all wrong
+    lb2 = torch.cat([batch["dense_masked"]] * 2)
+    valid = lb2 != I
+    pooled = lovasz_hinge_flat(lg2[:, 0][valid], lb2[valid]).item()
+    assert lovasz_hinge(lg2, lb2, per_image=False).item() == pytest.approx(pooled)
+    assert pooled != pytest.approx(lovasz_hinge(lg2, lb2).item())
+    per = [lovasz_hinge_flat(lg2[i, 0][valid[i]], lb2[i][valid[i]]).item() for i in range(2)]
+    assert lovasz_hinge(lg2, lb2).item() == pytest.approx(sum(per) / 2)
+    # the losses pass their per_image and ignore_index on
+    for name, key in (("refined", "dense_masked"), ("lovasz_dense", "dense")):
+        b = {k: torch.cat([v] * 2) for k, v in batch.items()}
+        b[key] = lb2
+        got = LOSSES.build({"name": name, "per_image": False})(lg2, b)[1]["lovasz"].item()
+        assert got == pytest.approx(pooled), name
+
+
+def test_losses_honour_another_ignore_value():
+    logits, batch = four_by_four()
+    seven = {k: torch.where(v == I, torch.tensor(7, dtype=torch.uint8), v) for k, v in batch.items()}
+    for name in ("refined", "lovasz_dense"):
+        ref = LOSSES.build({"name": name})(logits, batch)[0].item()
+        assert LOSSES.build({"name": name, "ignore_index": 7})(logits, seven)[0].item() == pytest.approx(ref, abs=1e-6)
+
+
+def test_sparse_bce_without_labels_is_zero():
+    logits = torch.full((1, 1, 4, 4), 3.0, requires_grad=True)
+    ce = sparse_bce(logits, torch.full((1, 4, 4), I, dtype=torch.uint8))
+    assert ce.item() == 0.0
+    ce.backward()
+    assert (logits.grad == 0).all()
+
+
+@pytest.mark.parametrize("radius", [None, 3])
+def test_mask_conflicts_masks_a_disc_around_each_conflicting_label(radius):
+    """A sparse 0 inside dense 1s masks the dense pixels within an elliptic disc of ``radius``
+    (default 5, ``train.sparse_dilation``) around it; a sparse 1 there masks nothing."""
+    import cv2
+
+    from trav.losses.refined import mask_conflicts
+
+    r = 5 if radius is None else radius
+    dense = np.ones((21, 21), np.uint8)
+    sparse = np.full((21, 21), I, np.uint8)
+    sparse[10, 10] = 0
+    sparse[2, 2] = 1  # agrees with the dense label: no effect
+    kw = {} if radius is None else {"radius": radius}
+    out = mask_conflicts(dense, sparse, **kw)
+    disc = np.zeros((21, 21), bool)
+    disc[10 - r:10 + r + 1, 10 - r:10 + r + 1] = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1)) > 0
+    np.testing.assert_array_equal(out == I, disc)
+    assert (out[~disc] == 1).all()
+    assert disc[10, 10 + r] and disc[10 + r, 10] and not disc[10 + r, 10 + r]  # a disc, not a square
