@@ -93,7 +93,7 @@ def mutmut_results() -> dict[str, dict[str, list[str]]]:
 
 def print_report(modules: list[str]) -> None:
     res, eq = mutmut_results(), equivalent_mutants()
-    print("| module | mutants | killed | survived | of which equivalent | no tests | other | score |")
+    print("| module | mutants | killed | survived | of which equivalent | no tests | not checked / other | score |")
     print("|---|---|---|---|---|---|---|---|")
     tot = defaultdict(int)
     listing = []
@@ -108,9 +108,9 @@ def print_report(modules: list[str]) -> None:
         notests = sorted(st.get("no tests", []))
         other = n - killed - len(surv) - len(notests)
         equiv = [m for m in surv + notests if m in eq]
-        score = killed / max(1, n - other)
+        score = f"{100 * killed / (n - other):.1f}%" if n > other else "not run"
         print(f"| {mod} | {n} | {killed} | {len(surv)} | {len(equiv)} | {len(notests)} | {other} | "
-              f"{100 * score:.1f}% |")
+              f"{score} |")
         for k, v in (("mutants", n), ("killed", killed), ("survived", len(surv)),
                      ("equivalent", len(equiv)), ("no tests", len(notests)), ("other", other)):
             tot[k] += v
