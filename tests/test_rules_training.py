@@ -180,6 +180,7 @@ def test_lovasz_over_the_whole_batch_is_not_the_mean_per_image():
 
 def test_losses_honour_another_ignore_value():
     logits, batch = four_by_four()
+    batch["dense"] = batch["dense_masked"].clone()  # dense with ignored pixels too
     seven = {k: torch.where(v == I, torch.tensor(7, dtype=torch.uint8), v) for k, v in batch.items()}
     for name in ("refined", "lovasz_dense"):
         ref = LOSSES.build({"name": name})(logits, batch)[0].item()
@@ -208,9 +209,12 @@ def test_mask_conflicts_masks_a_disc_around_each_conflicting_label(radius):
     sparse[10, 10] = 0
     sparse[2, 2] = 1  # agrees with the dense label: no effect
     kw = {} if radius is None else {"radius": radius}
-    out = mask_conflicts(dense, sparse, **kw)
     disc = np.zeros((21, 21), bool)
     disc[10 - r:10 + r + 1, 10 - r:10 + r + 1] = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1)) > 0
-    np.testing.assert_array_equal(out == I, disc)
-    assert (out[~disc] == 1).all()
     assert disc[10, 10 + r] and disc[10 + r, 10] and not disc[10 + r, 10 + r]  # a disc, not a square
+    for label in (1, 0):  # a sparse 0 among dense 1s, and a sparse 1 among dense 0s
+        d = dense if label == 1 else 1 - dense
+        sp = np.where(sparse == I, I, np.where(label == 1, sparse, 1 - sparse)).astype(np.uint8)
+        out = mask_conflicts(d, sp, **kw)
+        np.testing.assert_array_equal(out == I, disc)
+        assert (out[~disc] == label).all()
