@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from trav.datasets.synthetic.drive import Route
-from trav.datasets.synthetic.scenes import add_tree, scatter, terrain
+from trav.datasets.synthetic.scenes import add_tree, patch_coords, scatter, terrain
 from trav.datasets.synthetic.textures import CLS, fbm
 from trav.datasets.synthetic.world import World, dome, rounded_box
 
@@ -85,8 +85,7 @@ def build(world: World, rng: np.random.Generator, route: Route, X, Y, S, D) -> N
         sl, Xw, Yw = wwin
         rx, ry = rng.uniform(0.8, 2.2), rng.uniform(0.5, 1.2)
         yaw = float(route.heading(s)) + rng.uniform(-0.3, 0.3)
-        c, sn = np.cos(yaw), np.sin(yaw)
-        u, v = (c * (Xw - x) + sn * (Yw - y)) / rx, (-sn * (Xw - x) + c * (Yw - y)) / ry
+        u, v = patch_coords(Xw, Yw, x, y, yaw, rx, ry)
         p = 4 if rng.random() < 0.5 else 2              # rounded rectangles and ellipses
         m = (np.abs(u) ** p + np.abs(v) ** p < 1) & (world.cls[sl] == CLS["lawn"])
         world.cls[sl][m] = CLS["flowerbed"]

@@ -13,7 +13,7 @@ import cv2
 import numpy as np
 
 from trav.datasets.synthetic.drive import Route
-from trav.datasets.synthetic.scenes import add_tree, fbm_grid, scatter, terrain
+from trav.datasets.synthetic.scenes import add_tree, fbm_grid, patch_coords, scatter, terrain
 from trav.datasets.synthetic.textures import CLS, fbm
 from trav.datasets.synthetic.world import World, dome, lying_cylinder
 
@@ -61,8 +61,7 @@ def build(world: World, rng: np.random.Generator, route: Route, X, Y, S, D) -> N
             continue
         sl, Xw, Yw = wwin
         yaw = float(route.heading(s)) + rng.uniform(-0.4, 0.4)
-        c, sn = np.cos(yaw), np.sin(yaw)
-        u, v = (c * (Xw - x) + sn * (Yw - y)) / rx, (-sn * (Xw - x) + c * (Yw - y)) / ry
+        u, v = patch_coords(Xw, Yw, x, y, yaw, rx, ry)
         rough = 0.25 * fbm(Xw, Yw, 0.5, octaves=2, offset=off + s)
         m = (u * u + v * v) * (1 + rough) < 1
         if not m.any():

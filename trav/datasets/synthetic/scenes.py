@@ -83,6 +83,15 @@ def scatter(rng: np.random.Generator, route: Route, n: int, s_range: tuple[float
     return s[:n], d[:n]
 
 
+def patch_coords(Xw: np.ndarray, Yw: np.ndarray, x: float, y: float, yaw: float, rx: float,
+                 ry: float) -> tuple[np.ndarray, np.ndarray]:
+    """World cell centres ``(Xw, Yw)`` (metres) in the frame of a patch centred at ``(x, y)``,
+    turned by ``yaw`` (rad) and scaled by its half-axes ``(rx, ry)``: ``u**2 + v**2 < 1`` is
+    the ellipse, ``|u|**p + |v|**p < 1`` a rounded rectangle. Same shapes as ``Xw``."""
+    c, sn = np.cos(yaw), np.sin(yaw)
+    return (c * (Xw - x) + sn * (Yw - y)) / rx, (-sn * (Xw - x) + c * (Yw - y)) / ry
+
+
 def add_tree(world: World, rng: np.random.Generator, x: float, y: float, scale: float = 1.0,
              broadleaf: bool = True) -> None:
     """A tree: a trunk cylinder and a crown of 2-4 overlapping spheres (class ``tree``)."""

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from trav.datasets.synthetic.drive import Route
-from trav.datasets.synthetic.scenes import scatter
+from trav.datasets.synthetic.scenes import patch_coords, scatter
 from trav.datasets.synthetic.textures import CLS, fbm
 from trav.datasets.synthetic.world import World
 
@@ -100,8 +100,7 @@ def add_tall_grass(world: World, rng: np.random.Generator, route: Route, S: np.n
             continue
         sl, Xw, Yw = w
         yaw = float(route.heading(s)) + rng.uniform(-0.6, 0.6)
-        c, sn = np.cos(yaw), np.sin(yaw)
-        u, v = (c * (Xw - x) + sn * (Yw - y)) / rx, (-sn * (Xw - x) + c * (Yw - y)) / ry
+        u, v = patch_coords(Xw, Yw, x, y, yaw, rx, ry)
         rough = 0.35 * fbm(Xw, Yw, 1.2, octaves=2, offset=float(rng.uniform(0, 99)))
         m = ((u * u + v * v) * (1 + rough) < 1) & np.isin(world.cls[sl], ground_ids)
         if not m.any():
