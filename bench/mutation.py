@@ -6,6 +6,7 @@ Run from the repository root (slow: not part of CI; on a shared machine prefix
     python bench/mutation.py                         # every module in [tool.mutmut], one at a time
     python bench/mutation.py --module trav/metrics.py --module trav/losses/refined.py
     python bench/mutation.py --report                # survivors per module of the last runs only
+    python bench/mutation.py --recheck --module trav/metrics.py   # after adding tests: rerun its survivors
     python bench/mutation.py --planted               # the hand-planted bugs of issue 14 (minutes)
     python bench/mutation.py --planted --baseline    # ... against the suite before issue 14's tests
 
@@ -128,16 +129,42 @@ def print_report(modules: list[str]) -> None:
         print(f"  {m}  [{kind}]" + (f"  {eq[m]}" if kind == "equivalent" else ""))
 
 
-def run_mutmut(modules: list[str], max_children: int, together: bool = False) -> None:
-    """One ``mutmut run`` per module (each starts with a clean run of the selected tests), or
-    with ``together`` one run over all of them (one clean run; mutants still module by module).
-    Results are cached in mutants/: a rerun only checks mutants not yet checked."""
+def _meta(mod: str) -> dict | None:
+    """mutmut's per-file record (mutants/<module path>.py.meta), or None before the first run."""
+    import json
+
+    meta = REPO / "mutants" / (mod.replace(".", "/") + ".py.meta")
+    return json.loads(meta.read_text()) if meta.is_file() else None
+
+
+# mutmut exit codes (mutmut.stats.status_by_exit_code): None not checked, 0 survived, 5/33 no tests
+SURVIVED_CODES = (0, 5, 33)
+
+
+def run_mutmut(modules: list[str], max_children: int, together: bool = False,
+               recheck: bool = False) -> None:
+    """``mutmut run`` per module (or, with ``together``, one run over all of them: one clean
+    test run instead of one per module).
+
+    mutmut reruns every mutant it is *named*, checked or not, so a module already in
+    mutants/ is given by the names of its unchecked mutants (plus, with ``recheck``, of its
+    survivors: after adding tests); a module not run before by its name glob. Results are
+    kept in mutants/: an interrupted run goes on where it stopped."""
+    def names(mod: str) -> list[str]:
+        data = _meta(mod)
+        if data is None:
+            return [f"{mod}.*"]
+        want = (None, *SURVIVED_CODES) if recheck else (None,)
+        return [k for k, code in data["exit_code_by_key"].items() if code in want]
+
     groups = [modules] if together else [[m] for m in modules]
     for group in groups:
-        print(f"== mutmut: {', '.join(group)}", file=sys.stderr, flush=True)
-        subprocess.run([sys.executable, "-m", "mutmut", "run", "--max-children", str(max_children),
-                        *[f"{mod}.*" for mod in group]], cwd=REPO, env=_env(), check=False,
-                       stdout=sys.stderr)
+        todo = [n for mod in group for n in names(mod)]
+        print(f"== mutmut: {', '.join(group)}: {len(todo)} mutants to check", file=sys.stderr, flush=True)
+        if not todo:
+            continue
+        subprocess.run([sys.executable, "-m", "mutmut", "run", "--max-children", str(max_children), *todo],
+                       cwd=REPO, env=_env(), check=False, stdout=sys.stderr)
 
 
 # -- planted bugs --------------------------------------------------------------------------
@@ -200,6 +227,8 @@ def main() -> int:
                     help="a module file or dotted name to run (repeatable; default: all configured)")
     ap.add_argument("--report", action="store_true", help="print the table of the runs so far, run nothing")
     ap.add_argument("--max-children", type=int, default=1, help="mutmut's parallel workers")
+    ap.add_argument("--recheck", action="store_true",
+                    help="check the chosen modules' survivors again (after adding tests)")
     ap.add_argument("--together", action="store_true",
                     help="one mutmut run over all the chosen modules (saves a clean run per module)")
     args = ap.parse_args()
@@ -214,7 +243,7 @@ def main() -> int:
                              f"pyproject.toml; choose from {', '.join(modules)}")
         modules = wanted
     if not args.report:
-        run_mutmut(modules, args.max_children, args.together)
+        run_mutmut(modules, args.max_children, args.together, args.recheck)
     print_report(modules)
     return 0
 

@@ -162,3 +162,63 @@ def test_training_loader_shuffles_reproducibly_and_evaluation_does_not(store_and
     default = [int(i) for b in make_loader(ds, batch_size=8, shuffle=True) for i in b]
     assert default == order(0)
     assert [int(i) for b in make_loader(ds, batch_size=8, shuffle=False) for i in b] == ds
+
+
+def test_datamodule_passes_workers_and_seed_to_both_loaders(store_and_seqs, folder_drive: Path):
+    from trav.datasets.datamodule import make_loader
+
+    store, seqs = store_and_seqs
+    test_seqs = FolderDataset(root=str(folder_drive)).sequences("test")
+    dm = TravDataModule(seqs, test_seqs, store, frames_kwargs={"image_size": SIZE, "mean": MEAN, "std": STD},
+                        augment=False, batch_size=1, num_workers=1, seed=7)
+    train, test = dm.train_dataloader(), dm.test_dataloader()
+    assert (train.num_workers, test.num_workers) == (1, 1) and train.persistent_workers
+    # the loaders' generators are seeded with the module's seed (not the default 0)
+    for loader in (train, test):
+        assert torch.equal(loader.generator.get_state(), make_loader([0], batch_size=1, shuffle=False,
+                                                                     seed=7).generator.get_state())
+        assert not torch.equal(loader.generator.get_state(), make_loader([0], batch_size=1, shuffle=False,
+                                                                         seed=0).generator.get_state())
+
+
+class _Info:
+    def __init__(self, dataset, seed):
+        self.dataset, self.seed = dataset, seed
+
+
+def test_seed_worker_reseeds_the_workers_copy_from_its_torch_seed(monkeypatch):
+    """What a DataLoader worker runs at start (called here in-process, with the worker info
+    torch would give): the dataset's rng becomes default_rng([worker seed, rank 0])."""
+    from types import SimpleNamespace
+
+    from trav.datasets import datamodule
+
+    ds = SimpleNamespace(rng=np.random.default_rng(0))
+    monkeypatch.setattr(torch.utils.data, "get_worker_info", lambda: _Info(ds, 1234))
+    datamodule.seed_worker(0)
+    assert ds.rng.random() == np.random.default_rng([1234, 0]).random()
+    assert np.random.default_rng([1234, 0]).random() != np.random.default_rng([1234, 1]).random()
+    # a dataset without an rng is left alone; outside a worker nothing happens
+    plain = SimpleNamespace()
+    monkeypatch.setattr(torch.utils.data, "get_worker_info", lambda: _Info(plain, 1))
+    datamodule.seed_worker(0)
+    assert not hasattr(plain, "rng")
+    monkeypatch.setattr(torch.utils.data, "get_worker_info", lambda: None)
+    datamodule.seed_worker(0)
+
+
+def test_seed_worker_mixes_in_the_ddp_rank(monkeypatch):
+    from types import SimpleNamespace
+
+    from trav.datasets import datamodule
+
+    ds = SimpleNamespace(rng=None)
+    monkeypatch.setattr(torch.utils.data, "get_worker_info", lambda: _Info(ds, 99))
+    monkeypatch.setattr(torch.distributed, "is_available", lambda: True)
+    monkeypatch.setattr(torch.distributed, "is_initialized", lambda: True)
+    monkeypatch.setattr(torch.distributed, "get_rank", lambda: 3)
+    datamodule.seed_worker(0)
+    assert ds.rng.random() == np.random.default_rng([99, 3]).random()
+    monkeypatch.setattr(torch.distributed, "is_initialized", lambda: False)
+    datamodule.seed_worker(0)
+    assert ds.rng.random() == np.random.default_rng([99, 0]).random()

@@ -218,3 +218,93 @@ def test_mask_conflicts_masks_a_disc_around_each_conflicting_label(radius):
         out = mask_conflicts(d, sp, **kw)
         np.testing.assert_array_equal(out == I, disc)
         assert (out[~disc] == label).all()
+
+
+# -- the baselines' losses (Table II), by hand ----------------------------------------------
+
+
+def _dense_batch(dense) -> dict:
+    return {"dense": torch.as_tensor(np.asarray(dense, np.uint8))}
+
+
+@pytest.mark.parametrize("kw", [{}, {"lamb_ce": 2.0, "ratio": 0.5, "lamb_se": 0.3}])
+def test_ftfoot_loss_by_hand(kw):
+    """p = sigmoid(logit) = 0.5 (footprint), 0.75 (negative), ignored, 0.25 (footprint):
+    CE_pos = (ln 2 + ln 4) / 2, CE_neg = ln 4, H = mean binary entropy over all 4 pixels."""
+    from trav.losses.baselines import FtFootLoss
+
+    logits = torch.tensor([[[[0.0, math.log(3.0)], [5.0, -math.log(3.0)]]]])
+    dense = [[[1, 0], [255, 1]]]
+    total, parts = FtFootLoss(**kw)(logits, _dense_batch(dense))
+    lamb_ce, ratio, lamb_se = kw.get("lamb_ce", 5.0), kw.get("ratio", 0.1), kw.get("lamb_se", 1.0)
+    ce_pos = (math.log(2) + math.log(4)) / 2
+    ce_neg = math.log(4)
+
+    def h(p):
+        return -(p * math.log(p) + (1 - p) * math.log(1 - p))
+
+    ent = (h(0.5) + h(0.75) + h(1 / (1 + math.exp(-5))) + h(0.25)) / 4
+    assert float(parts["ce_pos"]) == pytest.approx(ce_pos, rel=1e-6)
+    assert float(parts["ce_neg"]) == pytest.approx(ce_neg, rel=1e-6)
+    assert float(parts["entropy"]) == pytest.approx(ent, rel=1e-6)
+    assert float(total) == pytest.approx(lamb_ce * (ce_pos + ratio * ce_neg) + lamb_se * ent, rel=1e-6)
+    # a 3-d (B, H, W) logit map is read the same as (B, 1, H, W)
+    assert float(FtFootLoss(**kw)(logits[:, 0], _dense_batch(dense))[0]) == pytest.approx(float(total))
+
+
+def test_evaa_loss_weights_and_empty_classes():
+    from trav.losses.baselines import EvaaLoss
+
+    logits = torch.tensor([[[[0.0, math.log(3.0)], [5.0, -math.log(3.0)]]]], requires_grad=True)
+    total, parts = EvaaLoss(w_neg=0.5)(logits, _dense_batch([[[1, 0], [255, 1]]]))
+    assert float(total.detach()) == pytest.approx(((0.5 ** 2 + 0.75 ** 2) / 2) + 0.5 * 0.75)
+    # no negatives: the L1 term is 0 (not NaN) and still part of the graph
+    total, parts = EvaaLoss()(logits, _dense_batch([[[1, 1], [255, 1]]]))
+    assert float(parts["l1_neg"]) == 0.0 and torch.isfinite(total.detach())
+    total.backward()
+    assert logits.grad is not None and logits.grad[0, 0, 1, 0] == 0
+
+
+def test_vstrong_loss_by_hand():
+    """One image, every sample taken (fewer pixels than num_pos / num_neg): positives
+    l = 1, 2, negatives 0, -1: L = mean_p softplus(logsumexp(ln) - lp); an image without
+    negatives adds nothing; the logit gap is mean(lp) - mean(ln) = 2."""
+    from trav.losses.baselines import VStrongLoss
+
+    logits = torch.tensor([[[[1.0, 2.0, 0.0, -1.0, 9.0]]],
+                           [[[3.0, 3.0, 3.0, 3.0, 3.0]]]])
+    dense = [[[1, 1, 0, 0, 255]], [[1, 1, 1, 255, 255]]]
+    total, parts = VStrongLoss()(logits, _dense_batch(dense))
+    lse = math.log(math.exp(0.0) + math.exp(-1.0))
+    sp = lambda z: math.log1p(math.exp(z))  # noqa: E731
+    expected = (sp(lse - 1.0) + sp(lse - 2.0)) / 2
+    assert float(total) == pytest.approx(expected, rel=1e-6)
+    assert float(parts["infonce"]) == pytest.approx(expected, rel=1e-6)
+    assert float(parts["logit_gap"]) == pytest.approx(2.0)
+    # nothing to contrast anywhere: 0 with a graph
+    x = torch.zeros(1, 1, 1, 3, requires_grad=True)
+    zero, p = VStrongLoss()(x, _dense_batch([[[1, 1, 255]]]))
+    assert float(zero) == 0.0 and zero.requires_grad and set(p) == {"infonce"}
+
+
+def test_vstrong_samples_num_pos_and_num_neg_per_image():
+    from trav.losses.baselines import VStrongLoss
+
+    vals = torch.arange(10.0)
+    torch.manual_seed(0)
+    s = VStrongLoss._sample(vals, 4)
+    assert s.shape == (4,) and set(s.tolist()) <= set(vals.tolist())
+    assert VStrongLoss._sample(vals, 10) is vals and VStrongLoss._sample(vals, 11) is vals
+    loss = VStrongLoss(num_pos=1, num_neg=2)
+    assert (loss.num_pos, loss.num_neg, loss.ignore_index) == (1, 2, 255)
+    # one positive sampled of three equal ones, two negatives of four equal: the loss is exact
+    logits = torch.tensor([[[[2.0, 2.0, 2.0, 0.0, 0.0, 0.0, 0.0]]]])
+    dense = [[[1, 1, 1, 0, 0, 0, 0]]]
+    torch.manual_seed(0)
+    total, _ = loss(logits, _dense_batch(dense))
+    assert float(total) == pytest.approx(math.log1p(math.exp(math.log(2.0) - 2.0)), rel=1e-6)
+    # with every sample (defaults) the four negatives count
+    assert float(VStrongLoss()(logits, _dense_batch(dense))[0]) == pytest.approx(
+        math.log1p(math.exp(math.log(4.0) - 2.0)), rel=1e-6)
+    # any value other than 0 and 1 is left out (255 by convention): no negatives, nothing to contrast
+    assert float(VStrongLoss()(logits, _dense_batch([[[1, 1, 1, 7, 7, 7, 255]]]))[0]) == 0.0
