@@ -116,3 +116,66 @@ def test_the_ego_mask_is_resized_by_nearest_neighbour_and_ignores_every_map(tmp_
         assert (m[small] == 255).all(), k
     np.testing.assert_array_equal(item["dense"].numpy()[~small], _label()[::2, ::2][~small])
     np.testing.assert_array_equal(item["gt"].numpy()[~small], _label()[::-1][::2, ::2][~small])
+
+
+def test_the_image_is_normalised_with_float32_mean_and_std():
+    """``(x / 255 - mean) / std`` with mean and std held as float32 (as the image encoder's
+    normalisation is): bit for bit, on a mean and std that float32 cannot hold exactly."""
+    import cv2
+
+    from trav.datasets.inputs import normalise_image
+
+    mean, std = (0.485, 0.456, 0.406), (0.229, 0.224, 0.225)
+    seq = _drive(with_gt=True)
+    item = LabelledFrames([seq], None, image_size=SIZE, mean=mean, std=std)[0]
+    small = cv2.resize(seq[0].image, SIZE, interpolation=cv2.INTER_AREA)
+    f32 = normalise_image(small, np.float32(mean).reshape(3, 1, 1), np.float32(std).reshape(3, 1, 1))
+    f64 = normalise_image(small, np.float64(mean).reshape(3, 1, 1), np.float64(std).reshape(3, 1, 1))
+    assert item["image"].dtype == torch.float32
+    np.testing.assert_array_equal(item["image"].numpy(), f32)
+    assert not np.array_equal(f32, f64)  # the data tells the two apart
+
+
+def test_the_augmentation_stream_comes_from_the_seed(tmp_path):
+    seq = _drive(with_gt=True)
+
+    def images(seed: int) -> list[torch.Tensor]:
+        fr = LabelledFrames([seq], None, image_size=SIZE, mean=(0.5,) * 3, std=(0.5,) * 3, augment=True,
+                            seed=seed)
+        return [fr[i % 2]["image"] for i in range(6)]
+
+    a, b, c = images(4), images(4), images(5)
+    assert all(torch.equal(x, y) for x, y in zip(a, b, strict=True))
+    assert not all(torch.equal(x, y) for x, y in zip(a, c, strict=True))
+
+
+def test_make_loader_defaults_to_no_worker_processes():
+    from trav.datasets.datamodule import make_loader
+
+    loader = make_loader(list(range(6)), batch_size=2, shuffle=False)
+    assert loader.num_workers == 0 and not loader.persistent_workers and loader.drop_last is False
+
+
+def test_stale_labels_are_left_out_with_one_warning_that_counts_them(folder_drive, tmp_path, caplog):
+    import logging
+
+    from trav.datasets.folder import FolderDataset
+
+    (seq,) = FolderDataset(root=str(folder_drive)).sequences("train")
+    store = LabelStore(tmp_path / "labels")
+    lab = LabelResult(np.zeros((48, 64), np.uint8), np.zeros((0, 2), np.float32), np.zeros(0, np.uint8), {})
+    store.save(seq.key(0), lab, seq.fingerprint(0))
+
+    def stale_warnings() -> list[str]:
+        return [r.getMessage() for r in caplog.records if "stale" in r.getMessage()]
+
+    with caplog.at_level(logging.WARNING):
+        fr = LabelledFrames([seq], store, image_size=SIZE, mean=(0.5,) * 3, std=(0.5,) * 3)
+    assert len(fr) == 1 and stale_warnings() == []
+    store.save(seq.key(1), lab, "a fingerprint of other input files")
+    caplog.clear()
+    with caplog.at_level(logging.WARNING):
+        fr = LabelledFrames([seq], store, image_size=SIZE, mean=(0.5,) * 3, std=(0.5,) * 3)
+    assert len(fr) == 1
+    assert stale_warnings() == [f"1 of 2 labels in {store.root} are stale (their input files changed) or corrupt "
+                                "and are left out; rerun stages=[label] to relabel them"]

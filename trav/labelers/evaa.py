@@ -38,7 +38,7 @@ class EvaaLabeler(Labeler):
         segmenter,
         footprint,
         horizon_s: float = 3.0,
-        num_prompts: int = 10,
+        num_prompts: int = 25,
         multimask: bool = True,
         min_travel: float = 0.5,
         min_footprint_px: int = 20,

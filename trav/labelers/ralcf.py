@@ -94,7 +94,7 @@ class RalcfLabeler(Labeler):
         height_std: float = 0.1,
         gradient_std: float = 0.05,
         tau: float = 80.0,
-        num_prompts: int = 10,
+        num_prompts: int = 25,
         crf_iters: int = 10,
         crf_pos_w: float = 3.0,
         crf_pos_xy_std: float = 5.0,
