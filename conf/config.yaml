@@ -59,6 +59,8 @@ train:
   weight_decay: 1.0e-4
   sparse_dilation: 5       # px at image_size: dilation of the sparse LiDAR labels for the refined-loss mask (not in the paper; our choice)
   augment: true            # flip / crop / colour jitter, aligned across image and LiDAR
+  crop_scale: [0.7, 1.0]   # random crop: its side is this fraction of the frame's (drawn uniformly), resized back (our choice)
+  jitter: 0.2              # brightness, contrast, saturation: each scaled by 1 + U(-jitter, jitter) (our choice)
   pretrain_lidar:          # paper: the LiDAR encoder is pretrained on the sparse LiDAR labels
     enabled: true
     epochs: 2

@@ -35,7 +35,9 @@ def training_data(ctx: RunContext):
     mean, std = image_normalization(ctx.cfg.model.image_encoder.backbone)
     dm = TravDataModule(ctx.dataset.sequences("train"), [], store, augment=bool(tcfg.augment),
                         frames_kwargs={"image_size": list(tcfg.image_size), "mean": mean, "std": std,
-                                       "sparse_dilation": int(tcfg.sparse_dilation), "seed": int(ctx.cfg.seed)},
+                                       "sparse_dilation": int(tcfg.sparse_dilation), "seed": int(ctx.cfg.seed),
+                                       "crop_scale": tuple(float(s) for s in tcfg.crop_scale),
+                                       "jitter": float(tcfg.jitter)},
                         batch_size=int(tcfg.batch_size), num_workers=int(tcfg.num_workers), seed=int(ctx.cfg.seed))
     if len(dm.train_set) == 0:
         raise DataError(
