@@ -3,9 +3,17 @@ here when they need a new test)."""
 
 from __future__ import annotations
 
-import numpy as np
+import math
 
-from trav.labelers.similarity import components_touching
+import numpy as np
+import torch
+
+from trav.labelers.similarity import (
+    components_touching,
+    footprint_prototype,
+    similarity_map,
+    similarity_mask,
+)
 
 
 def test_components_touching_keeps_the_8_connected_parts_that_share_a_seed_pixel():
@@ -22,6 +30,115 @@ def test_components_touching_keeps_the_8_connected_parts_that_share_a_seed_pixel
     want[2, 2] = True
     np.testing.assert_array_equal(out, want)
     assert out.dtype == bool
-    # an empty mask stays empty; a mask with one component and no seed inside gives nothing
-    assert not components_touching(np.zeros((3, 3), bool), np.ones((3, 3), bool)).any()
+    # an empty mask stays empty (and bool); one component without a seed pixel gives nothing
+    empty = components_touching(np.zeros((3, 3), bool), np.ones((3, 3), bool))
+    assert empty.dtype == bool and not empty.any()
+    one = np.zeros((4, 4), bool)
+    one[1:3, 1:3] = True
+    corner = np.zeros((4, 4), bool)
+    corner[0, 3] = True
+    assert not components_touching(one, corner).any()
     assert not components_touching(m, np.zeros_like(m)).any()
+    # a 0/1 (uint8) seed is read as a mask, not as indices
+    np.testing.assert_array_equal(components_touching(m, seed.astype(np.uint8)), want)
+
+
+# -- the footprint prototype and the similarity mask --------------------------------------
+
+# four cells (2 x 2) of unit 2-D features at angles 0, 90, 45 and -90 degrees
+ANGLES = np.radians([[0.0, 90.0], [45.0, -90.0]])
+
+
+def _feats(scale: float = 3.0) -> torch.Tensor:
+    """(2, 2, 2) features, not unit length (the prototype normalises them)."""
+    return torch.tensor(np.stack([np.cos(ANGLES), np.sin(ANGLES)]) * scale, dtype=torch.float32)
+
+
+def _unit(deg_list):
+    v = np.mean([[math.cos(math.radians(a)), math.sin(math.radians(a))] for a in deg_list], axis=0)
+    return v / np.linalg.norm(v)
+
+
+def test_prototype_cells_are_those_at_least_half_covered_by_area():
+    """A 6 x 6 image over 2 x 2 cells of 3 x 3 pixels. Cell (0, 0) fully covered, cell (0, 1)
+    5/9 (its centre pixel left out), cell (1, 0) 2/9 (its centre pixel in): by area, the
+    prototype is the mean of cells (0, 0) and (0, 1) (angles 0 and 90 degrees); a resize that
+    samples cell centres would pick (0, 0) and (1, 0) instead."""
+    fp = np.zeros((6, 6), bool)
+    fp[0:3, 0:3] = True
+    fp[0, 3:6] = True
+    fp[1, 3] = True
+    fp[2, 3] = True          # cell (0, 1): 5 pixels, not its centre (1, 4)
+    fp[4, 1] = fp[4, 0] = True  # cell (1, 0): 2 pixels, its centre (4, 1) among them
+    proto = footprint_prototype(_feats(), fp)
+    assert proto.dtype == torch.float32 and proto.shape == (2,)
+    np.testing.assert_allclose(proto.numpy(), _unit([0.0, 90.0]), atol=1e-6)
+    # min_cover 0.6: only the fully covered cell
+    np.testing.assert_allclose(footprint_prototype(_feats(), fp, min_cover=0.6).numpy(), _unit([0.0]), atol=1e-6)
+    # exactly half covered counts (>=): 2 x 2 cells of 2 x 2 pixels, cell (1, 1) half covered
+    fp4 = np.zeros((4, 4), bool)
+    fp4[2, 2:4] = True
+    np.testing.assert_allclose(footprint_prototype(_feats(), fp4).numpy(), _unit([-90.0]), atol=1e-6)
+
+
+def test_prototype_falls_back_to_the_most_covered_cells_then_to_all():
+    fp = np.zeros((6, 6), bool)
+    fp[0, 0:2] = True        # cell (0, 0): 2/9
+    fp[5, 5] = True          # cell (1, 1): 1/9
+    np.testing.assert_allclose(footprint_prototype(_feats(), fp).numpy(), _unit([0.0]), atol=1e-6)
+    fp[3, 3] = True          # cell (1, 1): 2/9 too: both most covered cells
+    np.testing.assert_allclose(footprint_prototype(_feats(), fp).numpy(), _unit([0.0, -90.0]), atol=1e-6)
+    none = footprint_prototype(_feats(), np.zeros((6, 6), bool))   # no footprint: every cell
+    np.testing.assert_allclose(none.numpy(), _unit([0.0, 90.0, 45.0, -90.0]), atol=1e-6)
+
+
+def _row_feats(angles_deg) -> torch.Tensor:
+    """(2, 1, N) unit features at these angles: at image size 1 x N the map is the cosine
+    similarity itself (no resampling)."""
+    a = np.radians(np.asarray(angles_deg, float))
+    return torch.tensor(np.stack([np.cos(a), np.sin(a)])[:, None, :], dtype=torch.float32)
+
+
+# footprint = pixels 0-3 at +-10 and +-20 degrees (prototype along 0 degrees)
+ROW = [10.0, -10.0, 20.0, -20.0, 5.0, 15.0, 25.0, 60.0, 3.0]
+FP = np.array([1, 1, 1, 1, 0, 0, 0, 0, 0], bool)
+
+
+def test_similarity_threshold_is_the_footprints_percentile_times_the_margin():
+    feats = _row_feats(ROW)
+    sim = similarity_map(feats, FP[None])
+    np.testing.assert_allclose(sim[0], np.cos(np.radians(ROW)), atol=1e-6)
+    # quantile 0, margin 1: the least similar footprint pixel (cos 20) is exactly the threshold
+    _, m = similarity_mask(feats, FP[None], quantile=0.0, margin=1.0)
+    np.testing.assert_array_equal(m[0], [1, 1, 1, 1, 1, 1, 0, 0, 0])  # 25 and 60 degrees out; 3 cut off
+    # margin 0.5 lowers the threshold below cos 60 = 0.5 * 1 ... : pixel 7 joins, and pixel 8
+    _, m = similarity_mask(feats, FP[None], quantile=0.0, margin=0.5)
+    assert m.all()
+    # the connected rule: pixel 8 (3 degrees) is similar but cut off by pixel 7 (60 degrees)
+    _, m = similarity_mask(feats, FP[None], quantile=0.0, margin=1.0, connected=False)
+    np.testing.assert_array_equal(m[0], [1, 1, 1, 1, 1, 1, 0, 0, 1])
+
+
+def test_similarity_mask_defaults_are_quantile_1_margin_0_9_min_cover_0_5():
+    rng = np.random.default_rng(0)
+    feats = torch.tensor(rng.normal(size=(4, 6, 8)), dtype=torch.float32)
+    fp = np.zeros((24, 32), bool)
+    fp[14:, 10:22] = True
+    fp[12, 4] = True
+    got = similarity_mask(feats, fp)
+    ref = similarity_mask(feats, fp, quantile=1.0, margin=0.9, min_cover=0.5)
+    for a, b in zip(got, ref, strict=True):
+        np.testing.assert_array_equal(a, b)
+    # each default matters on these features
+    for kw in ({"quantile": 2.0}, {"margin": 0.95}, {"min_cover": 0.9}):
+        other = similarity_mask(feats, fp, **kw)
+        assert not (np.array_equal(other[0], got[0]) and np.array_equal(other[1], got[1])), kw
+    # a 0/1 footprint is a mask, not indices
+    for a, b in zip(similarity_mask(feats, fp.astype(np.uint8)), got, strict=True):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_similarity_mask_without_footprint_is_empty():
+    feats = _row_feats(ROW)
+    sim, m = similarity_mask(feats, np.zeros((1, len(ROW)), bool))
+    assert sim.shape == (1, len(ROW)) and not m.any()   # (no percentile of no pixel is taken)
