@@ -53,3 +53,14 @@ def test_the_training_stage_passes_the_train_conf(folder_drive, tmp_path, monkey
     kw = seen["frames_kwargs"]
     assert (kw["jitter"], kw["crop_scale"], kw["sparse_dilation"], kw["seed"]) == (0.05, (0.5, 0.9), 3, 11)
     assert seen["augment"] is False and seen["seed"] == 11
+
+
+def test_labelled_frames_built_with_defaults_hold_the_train_conf():
+    """The same defaults through the constructor (mutmut runs only tests that call it)."""
+    train = yaml.safe_load(CONF.read_text())["train"]
+    fr = LabelledFrames([], None, image_size=(32, 24), mean=(0.5,) * 3, std=(0.5,) * 3)
+    assert fr.sparse_dilation == train["sparse_dilation"] and fr.jitter == train["jitter"]
+    assert list(fr.crop_scale) == train["crop_scale"] and fr.augment is False
+    import numpy as np
+
+    assert fr.rng.random() == np.random.default_rng(0).random()  # seed 0 by default
