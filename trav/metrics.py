@@ -81,9 +81,11 @@ class BestF1Accumulator:
         fp = np.cumsum(self.neg[::-1])[::-1].astype(np.float64)
         P, N = float(self.pos.sum()), float(self.neg.sum())
         fn, tn = P - tp, N - fp
-        prec = np.divide(tp, tp + fp, out=np.zeros_like(tp), where=(tp + fp) > 0)
+        # counts: where tp + fp = 0, tp = 0 as well, so the max(., 1) makes that precision 0
+        prec = tp / np.maximum(tp + fp, 1.0)
         rec = tp / P if P > 0 else np.zeros_like(tp)
-        f1 = np.divide(2 * prec * rec, prec + rec, out=np.zeros_like(tp), where=(prec + rec) > 0)
+        # P and R are 0 or >= 1 / (pixel count): F1 is 0 where both are 0, exactly 2PR/(P+R) elsewhere
+        f1 = 2 * prec * rec / np.maximum(prec + rec, np.finfo(np.float64).tiny)
         k = int(np.argmax(f1))
         out = confusion_metrics(tp[k], fp[k], fn[k], tn[k])
         out["threshold"] = self.lo + k * (self.hi - self.lo) / self.bins
