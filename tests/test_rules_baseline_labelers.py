@@ -98,3 +98,8 @@ def test_footprint_labeler_values(neg):
 def test_footprint_labeler_refuses_other_negative_values():
     with pytest.raises(ValueError, match="negative_value must be 0 or 255, got 7"):
         _footprint_labeler(negative_value=7)
+
+
+def test_evaa_default_k_is_the_conf_fallback_25():
+    # conf/labeler/evaa.yaml: num_prompts: ${oc.select:dataset.labeling.num_prompts,25}
+    assert _evaa().num_prompts == 25
