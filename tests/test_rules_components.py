@@ -1,5 +1,8 @@
-"""Connected components and other small mask rules, by hand (issue 14's mutation survivors go
-here when they need a new test)."""
+"""Rules checked by hand for mutation survivors found after the first run (issue 14): the
+connected components, the footprint prototype and the similarity threshold, and how ``ours``
+hands its settings and candidates on. (New tests for survivors go here: this file is in
+mutmut's test selection, and adding to it resets only the results of the functions it
+reaches.)"""
 
 from __future__ import annotations
 
@@ -142,3 +145,91 @@ def test_similarity_mask_without_footprint_is_empty():
     feats = _row_feats(ROW)
     sim, m = similarity_mask(feats, np.zeros((1, len(ROW)), bool))
     assert sim.shape == (1, len(ROW)) and not m.any()   # (no percentile of no pixel is taken)
+
+
+# -- ours: where its settings and candidates go ------------------------------------------
+
+
+def _ours_with(sam, **kw):
+    from tests import labeler_scene as scene
+    from trav.labelers.ours import OursLabeler
+    from trav.stages.context import Footprint
+
+    return OursLabeler(segmenter=sam, features=scene.ColourFeatures(),
+                       footprint=Footprint(sensor_height=1.0, radius=0.5, n_future=100), **kw)
+
+
+def _distinct_sam():
+    """ColourSAM whose candidates always differ (one marker pixel each), with scores that make
+    the last but one the best."""
+    from tests import labeler_scene as scene
+    from trav.vision.base import Candidates
+
+    class DistinctSAM(scene.ColourSAM):
+        def _predict(self, pos, neg, multimask):
+            out = super()._predict(pos, neg, multimask)
+            masks, logits = out.masks.copy(), out.logits.copy()
+            masks[:, 0, :] = False
+            logits[:, 0, :] = -1.0
+            for k in range(len(masks)):
+                masks[k, 0, k] = True
+                logits[k, 0, k] = 1.0
+            scores = np.linspace(0.2, 0.6, len(masks)).astype(np.float32)
+            if len(masks) > 1:
+                scores[-2] = 0.95
+            return Candidates(masks, scores, logits)
+
+    return DistinctSAM()
+
+
+def test_m_sam_is_the_best_scored_candidate_of_the_footprint_call():
+    from tests import labeler_scene as scene
+
+    seq, _ = scene.sequence(traj=scene.trajectory(rate=10.0))
+    sam = _distinct_sam()
+    res = _ours_with(sam).label(seq, seq[0])
+    m = res.debug["sam_fp_mask"]
+    assert m[0, 1] and not m[0, 0] and not m[0, 2]   # candidate 1 of 3 (score 0.95)
+
+
+def test_ours_hands_the_similarity_settings_to_similarity_mask(monkeypatch):
+    from tests import labeler_scene as scene
+    from trav.labelers import ours as ours_mod
+
+    seen = {}
+    real = ours_mod.similarity_mask
+
+    def spy(feats, fp, **kw):
+        seen.update(kw)
+        return real(feats, fp, **kw)
+
+    monkeypatch.setattr(ours_mod, "similarity_mask", spy)
+    seq, _ = scene.sequence(traj=scene.trajectory(rate=10.0))
+    _ours_with(scene.ColourSAM(), sim_quantile=20.0, sim_margin=0.7).label(seq, seq[0])
+    assert seen == {"quantile": 20.0, "margin": 0.7}
+
+
+def test_without_positive_candidates_the_refined_call_keeps_the_footprint_prompts():
+    from tests import labeler_scene as scene
+
+    seq, _ = scene.sequence(traj=scene.trajectory(rate=10.0))
+    sam = scene.ColourSAM()
+    res = _ours_with(sam, tau_pos=1.5).label(seq, seq[0])   # no T_geo above 1.5: no positive
+    assert (res.sparse_labels == 1).sum() == 0 and (res.sparse_labels == 0).sum() > 0
+    (pos0, _), (pos1, neg1) = sam.calls
+    np.testing.assert_array_equal(pos1, pos0)
+    assert len(neg1) > 0
+    np.testing.assert_array_equal(res.debug["pos_prompts"], pos0)
+
+
+def test_ralcf_point_scores_reads_a_0_1_footprint_as_a_mask():
+    from trav.labelers.geometric import ralcf_point_scores
+
+    rng = np.random.default_rng(0)
+    pts = np.column_stack([rng.uniform(-6, 6, 2000), rng.uniform(-6, 6, 2000), rng.normal(-1, 0.05, 2000)])
+    fp = (np.abs(pts[:, 1]) < 0.6) & (pts[:, 0] > 0)
+    fut = np.tile(np.eye(4), (4, 1, 1))
+    fut[:, 0, 3] = np.arange(4.0)
+    a = ralcf_point_scores(pts, fp, fut, np.eye(4), h=1.0)
+    b = ralcf_point_scores(pts, fp.astype(np.uint8), fut, np.eye(4), h=1.0)
+    np.testing.assert_array_equal(a, b)
