@@ -233,3 +233,12 @@ def test_ralcf_point_scores_reads_a_0_1_footprint_as_a_mask():
     a = ralcf_point_scores(pts, fp, fut, np.eye(4), h=1.0)
     b = ralcf_point_scores(pts, fp.astype(np.uint8), fut, np.eye(4), h=1.0)
     np.testing.assert_array_equal(a, b)
+
+
+def test_similarity_map_default_min_cover_is_one_half():
+    fp = np.zeros((6, 6), bool)
+    fp[0:3, 0:3] = True      # cell (0, 0) fully covered
+    fp[0:2, 3:6] = True      # cell (0, 1) 6/9 covered: a prototype cell at 0.5, not at 0.7
+    a = similarity_map(_feats(), fp)
+    np.testing.assert_array_equal(a, similarity_map(_feats(), fp, min_cover=0.5))
+    assert not np.array_equal(a, similarity_map(_feats(), fp, min_cover=0.7))
