@@ -242,3 +242,55 @@ def test_similarity_map_default_min_cover_is_one_half():
     a = similarity_map(_feats(), fp)
     np.testing.assert_array_equal(a, similarity_map(_feats(), fp, min_cover=0.5))
     assert not np.array_equal(a, similarity_map(_feats(), fp, min_cover=0.7))
+
+
+# -- disk_dilate: OpenCV's elliptic kernel up to 32 px, an exact Euclidean disc beyond ------
+
+
+def _dot(H=101, W=101, y=50, x=50):
+    m = np.zeros((H, W), bool)
+    m[y, x] = True
+    return m
+
+
+def test_disk_dilate_small_radius_is_the_elliptic_kernel():
+    import cv2
+
+    from trav.labelers.common import disk_dilate
+
+    out = disk_dilate(_dot(11, 11, 5, 5), 2.6)   # rounds to 3: a 7 x 7 ellipse around (5, 5)
+    want = np.zeros((11, 11), bool)
+    want[2:9, 2:9] = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (7, 7)).astype(bool)
+    np.testing.assert_array_equal(out, want)
+    assert out.dtype == bool
+    np.testing.assert_array_equal(disk_dilate(_dot(11, 11, 5, 5), 0.4), _dot(11, 11, 5, 5))  # rounds to 0
+
+
+def test_disk_dilate_at_the_kernel_limit_and_beyond():
+    import cv2
+
+    from trav.labelers.common import DILATE_KERNEL_MAX_RADIUS, disk_dilate
+
+    r = DILATE_KERNEL_MAX_RADIUS
+    assert r == 32
+    yy, xx = np.mgrid[0:101, 0:101]
+    disc = lambda rad: (yy - 50) ** 2 + (xx - 50) ** 2 <= rad * rad  # noqa: E731
+    kernel = cv2.dilate(_dot().astype(np.uint8),
+                        cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))).astype(bool)
+    assert not np.array_equal(kernel, disc(r))          # the two differ on the rim ...
+    np.testing.assert_array_equal(disk_dilate(_dot(), r), kernel)   # ... and 32 px is still the kernel
+    np.testing.assert_array_equal(disk_dilate(_dot(), 40), disc(40))  # exact Euclidean disc
+    empty = disk_dilate(np.zeros((20, 20), bool), 40)
+    assert empty.dtype == bool and not empty.any()
+
+
+def test_choose_candidate_refuses_an_unknown_retrieval():
+    import pytest
+
+    from trav.labelers.common import choose_candidate
+    from trav.vision.base import Candidates
+
+    c = Candidates(np.zeros((2, 4, 4), bool), np.array([0.1, 0.9], np.float32), np.zeros((2, 4, 4), np.float32))
+    assert choose_candidate(c, np.zeros((0, 2)), "highest_score") == 1
+    with pytest.raises(ValueError, match="retrieval must be lowest_negative_activation or highest_score, got 'max'"):
+        choose_candidate(c, np.zeros((0, 2)), "max")
