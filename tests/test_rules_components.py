@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 import torch
 
 from trav.labelers.similarity import (
@@ -294,3 +295,92 @@ def test_choose_candidate_refuses_an_unknown_retrieval():
     assert choose_candidate(c, np.zeros((0, 2)), "highest_score") == 1
     with pytest.raises(ValueError, match="retrieval must be lowest_negative_activation or highest_score, got 'max'"):
         choose_candidate(c, np.zeros((0, 2)), "max")
+
+
+# -- common: the BEV footprint's own grid, the scan projection, prompts --------------------
+
+
+def _ground_grid() -> np.ndarray:
+    """Flat ground 1 m below the LiDAR, a point every 5 cm over x in [-1, 11], y in [-2, 2]."""
+    x, y = np.meshgrid(np.arange(-1.0, 11.0, 0.05), np.arange(-2.0, 2.0, 0.05))
+    n = x.size
+    return np.column_stack([x.ravel(), y.ravel(), np.full(n, -1.0), np.zeros(n)]).astype(np.float32)
+
+
+def test_points_in_footprint_bev_follows_the_trajectory_on_its_own_fine_grid():
+    """The robot drives 10 m along x at 1 m/s (the next 100 poses at 10 Hz), disc radius 0.5 m:
+    points well inside the swept strip are in, points 0.2 m beyond its edge or its ends out."""
+    from tests import labeler_scene as scene
+    from trav.labelers.common import future_trajectory, points_in_footprint_bev
+    from trav.stages.context import Footprint
+
+    pts = _ground_grid()
+    seq, _ = scene.sequence(traj=scene.trajectory(rate=10.0), points=pts)
+    frame = seq[0]
+    traj = future_trajectory(seq, frame, Footprint(sensor_height=1.0, radius=0.5, n_future=100))
+    end = float(traj.poses[-1, 0, 3])
+    assert end == pytest.approx(10.0)
+    got = points_in_footprint_bev(frame, traj, h=1.0, r=0.5)
+    x, y = pts[:, 0].astype(float), pts[:, 1].astype(float)
+    d = np.hypot(np.clip(x, 0.0, end) - x, y)      # distance to the driven segment
+    inside, outside = d < 0.5 - 0.12, d > 0.5 + 0.2
+    assert inside.sum() > 1000 and got[inside].all()
+    assert not got[outside].any()
+    assert got[(x > 0) & (x < 0.3) & (np.abs(y) < 0.2)].all() and got[(x > end - 0.3) & (x < end) & (np.abs(y) < 0.2)].all()
+
+
+def test_project_scan_defaults_radius_ego_mask_and_skip():
+    from tests import labeler_scene as scene
+    from trav.geometry.projection import project_points
+    from trav.labelers.base import SkipFrame
+    from trav.labelers.common import project_scan
+
+    seq, _ = scene.sequence(traj=scene.trajectory(rate=10.0))
+    frame = seq[0]
+    ref = {r: project_points(frame.points, frame.calib, occlusion=True, occlusion_radius=r).valid for r in (2, 5)}
+    np.testing.assert_array_equal(project_scan(frame).valid, ref[2])          # occlusion on, radius 2
+    np.testing.assert_array_equal(project_scan(frame, occlusion_radius=5).valid, ref[5])
+    assert not np.array_equal(ref[2], ref[5])
+    assert project_scan(frame, occlusion=False).valid.sum() > ref[2].sum()
+    # the ego mask: its lower-left quarter (not symmetric in u and v) hides the points there
+    H, W = frame.image.shape[:2]
+    ego = np.zeros((H, W), bool)
+    ego[H // 2:, : W // 3] = True
+    frame.ego_mask = ego
+    proj = project_scan(frame)
+    px = proj.pixels
+    hidden = ref[2].copy()
+    idx = np.flatnonzero(hidden)
+    hidden[idx[ego[px[idx, 1], px[idx, 0]]]] = False
+    np.testing.assert_array_equal(proj.valid, hidden)
+    assert hidden.sum() < ref[2].sum()
+    frame.ego_mask = None
+    frame.points = frame.points.copy()
+    frame.points[:, 0] = -np.abs(frame.points[:, 0]) - 1.0   # everything behind the camera
+    with pytest.raises(SkipFrame, match="^no points in view$"):
+        project_scan(frame)
+
+
+def test_mask_pixels_are_u_v_float32():
+    from trav.labelers.common import mask_pixels
+
+    m = np.zeros((3, 4), bool)
+    m[2, 1] = m[0, 3] = True
+    uv = mask_pixels(m)
+    assert uv.dtype == np.float32
+    np.testing.assert_array_equal(uv, [[3, 0], [1, 2]])
+
+
+def test_fps_prompts_subsample_large_sets_with_a_stride():
+    from trav.geometry.sampling import farthest_point_sampling
+    from trav.labelers.common import fps_prompts
+
+    rng = np.random.default_rng(0)
+    uv = rng.uniform(0, 500, (20001, 2))
+    out = fps_prompts(uv, 5)     # 20001 > 20000 points: every second one goes into FPS
+    sub = uv.astype(np.float32)[::2]
+    np.testing.assert_array_equal(out, sub[farthest_point_sampling(sub, 5)])
+    assert out.dtype == np.float32 and out.shape == (5, 2)
+    small = fps_prompts(uv[:300], 7, max_candidates=100)   # stride 3
+    s3 = uv[:300].astype(np.float32)[::3]
+    np.testing.assert_array_equal(small, s3[farthest_point_sampling(s3, 7)])
