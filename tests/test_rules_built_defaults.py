@@ -86,3 +86,31 @@ def test_scoring_function_defaults_give_the_conf_values_results():
     assert np.isnan(r0[-40:]).all()
     sim = rng.uniform(0, 1, (4, 5)).astype(np.float32)
     np.testing.assert_array_equal(ralcf_camera_score(sim), ralcf_camera_score(sim, std=ralcf["camera_std"]))
+
+
+def test_ours_built_by_name_holds_its_conf_values_and_fallbacks():
+    """ours keeps its T_geo settings in ``geo``; K and the T_geo constants are per-dataset
+    values in conf whose fallbacks (no dataset block) are RELLIS-3D's."""
+    cfg = yaml.safe_load((CONF / "labeler" / "ours.yaml").read_text())
+
+    def fallback(v):
+        return yaml.safe_load(v.split(",", 1)[1].rstrip("}")) if isinstance(v, str) and v.startswith("${") else v
+
+    lab = LABELERS.get("ours")(segmenter=scene.ColourSAM(), features=scene.ColourFeatures(),
+                               footprint=Footprint(sensor_height=1.0, radius=0.5, n_future=100))
+    assert lab.num_prompts == fallback(cfg["num_prompts"]) == 25
+    want = {"c_step": cfg["c_step"], "c_slope": cfg["c_slope"], "w_step": cfg["w_step"], "w_slope": cfg["w_slope"],
+            "cell": cfg["step_cell"], "neighbourhood": cfg["step_neighbourhood"], "max_range": cfg["max_range"]}
+    assert lab.geo == {k: fallback(v) for k, v in want.items()}
+    with pytest.raises(ValueError, match="retrieval must be one of .*got 'max'"):
+        LABELERS.get("ours")(segmenter=None, features=None, footprint=None, retrieval="max")
+
+
+def test_ours_debug_maps_have_their_documented_types():
+    seq, _ = scene.sequence(traj=scene.trajectory(rate=10.0))
+    lab = LABELERS.get("ours")(segmenter=scene.ColourSAM(), features=scene.ColourFeatures(),
+                               footprint=Footprint(sensor_height=1.0, radius=0.5, n_future=100))
+    d = lab.label(seq, seq[0]).debug
+    H, W = seq[0].image.shape[:2]
+    assert d["scores"].dtype == np.float32 and d["similarity"].dtype == np.float32
+    assert d["similarity"].shape == (H, W) and d["sim_mask"].shape == (H, W)
