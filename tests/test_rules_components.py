@@ -384,3 +384,21 @@ def test_fps_prompts_subsample_large_sets_with_a_stride():
     small = fps_prompts(uv[:300], 7, max_candidates=100)   # stride 3
     s3 = uv[:300].astype(np.float32)[::3]
     np.testing.assert_array_equal(small, s3[farthest_point_sampling(s3, 7)])
+
+
+def test_components_touching_reads_a_uint8_seed_as_a_mask_not_as_row_indices():
+    m = np.zeros((6, 8), bool)
+    m[0:2, 5:8] = True        # component C in rows 0-1 (what indices 0 / 1 would pick)
+    m[4:6, 0:3] = True        # component D, holding the seed
+    seed = np.zeros((6, 8), np.uint8)
+    seed[5, 1] = 1
+    want = np.zeros_like(m)
+    want[4:6, 0:3] = True
+    np.testing.assert_array_equal(components_touching(m, seed), want)
+
+
+def test_prototype_normalises_each_cell_before_the_mean():
+    """Cells of unequal length: a long vector must not outweigh a short one."""
+    feats = torch.tensor([[[10.0, 0.0]], [[0.0, 1.0]]])   # (C=2, h=1, w=2): cell 0 along x (x10), cell 1 along y
+    proto = footprint_prototype(feats, np.ones((2, 4), bool))
+    np.testing.assert_allclose(proto.numpy(), _unit([0.0, 90.0]), atol=1e-6)
