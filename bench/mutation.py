@@ -13,8 +13,8 @@ Run from the repository root (slow: not part of CI; on a shared machine prefix
 The mutation tool is mutmut (configured in ``pyproject.toml`` under ``[tool.mutmut]``): it
 copies the package into ``mutants/``, plants one small change per mutant (an operator, a
 constant, a dropped argument, ...) and runs the tests that reach the changed function; a
-mutant that no test fails "survives". This script runs mutmut one module at a time (its
-mutant-name globs), then prints one table: per module, mutants killed / survived / other, the
+mutant that no test fails "survives". This script runs mutmut one module at a time (naming
+only the mutants not checked yet, see :func:`run_mutmut`), then prints one table: per module, mutants killed / survived / other, the
 score (killed / (killed + survived)) and the surviving mutants' names. ``mutmut show NAME``
 prints a survivor's diff. Survivors that cannot change behaviour (equivalent mutants) are
 listed with the reason in ``docs/mutation.md``.

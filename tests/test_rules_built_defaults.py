@@ -91,11 +91,9 @@ def test_scoring_function_defaults_give_the_conf_values_results():
 def test_ours_built_by_name_holds_its_conf_values_and_fallbacks():
     """ours keeps its T_geo settings in ``geo``; K and the T_geo constants are per-dataset
     values in conf whose fallbacks (no dataset block) are RELLIS-3D's."""
+    from tests.test_rules_defaults import _literal as fallback
+
     cfg = yaml.safe_load((CONF / "labeler" / "ours.yaml").read_text())
-
-    def fallback(v):
-        return yaml.safe_load(v.split(",", 1)[1].rstrip("}")) if isinstance(v, str) and v.startswith("${") else v
-
     lab = LABELERS.get("ours")(segmenter=scene.ColourSAM(), features=scene.ColourFeatures(),
                                footprint=Footprint(sensor_height=1.0, radius=0.5, n_future=100))
     assert lab.num_prompts == fallback(cfg["num_prompts"]) == 25

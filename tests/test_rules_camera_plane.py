@@ -9,16 +9,9 @@ import math
 import numpy as np
 import pytest
 
-from tests.conftest import forward_calib_dict
-from trav.data import Calib
+from tests.test_camera_plane import calib as _calib  # camera 0.2 m below the LiDAR, along x
 from trav.geometry.camera_plane import camera_plane_projection
 from trav.geometry.projection import project_points
-
-
-def _calib() -> Calib:
-    c = forward_calib_dict(W=64, H=48, f=40.0)  # camera 0.2 m below the LiDAR, looking along x
-    return Calib(K=np.array(c["K"]), T_cam_lidar=np.array(c["T_cam_lidar"]), image_size=(64, 48))
-
 
 WALL = (3.0, 0.0, -0.2, 0.5)       # straight ahead: pixel (24, 32)
 BEHIND = (12.0, -0.3, -0.2, 0.7)   # 12 m away, one pixel to the right: hidden by the wall

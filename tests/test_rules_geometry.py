@@ -9,8 +9,7 @@ import math
 import numpy as np
 import pytest
 
-from tests.conftest import forward_calib_dict
-from trav.data import Calib
+from tests.test_camera_plane import calib as _calib  # camera 0.2 m below the LiDAR, along x
 from trav.geometry.camera_plane import camera_plane_projection, lidar_camera_plane
 from trav.geometry.footprint import _densify, clip_polygon_fov, fov_cone_planes
 
@@ -70,10 +69,6 @@ def test_densify_splits_each_edge_in_order():
 
 # -- the camera-plane rasteriser -----------------------------------------------------------
 
-
-def _calib() -> Calib:
-    c = forward_calib_dict(W=64, H=48, f=40.0)  # camera 0.2 m below the LiDAR, looking along x
-    return Calib(K=np.array(c["K"]), T_cam_lidar=np.array(c["T_cam_lidar"]), image_size=(64, 48))
 
 
 def test_lidar_camera_plane_defaults():
