@@ -9,8 +9,8 @@ touched) and ``tests`` (pytest paths, relative to the repository root) are run a
 from __future__ import annotations
 
 # the tests that pin the rules (new in issue 14) plus the older ones around each rule
-RULES = ["tests/test_rules_labeling.py", "tests/test_rules_training.py",
-         "tests/test_rules_metrics.py", "tests/test_paper_constants.py",
+RULES = ["tests/rules/test_rules_labeling.py", "tests/rules/test_rules_training.py",
+         "tests/rules/test_rules_metrics.py", "tests/test_paper_constants.py",
          "tests/test_datamodule_rules.py"]
 LOSS_TESTS = ["tests/test_losses.py", "tests/test_module.py", "tests/test_config.py"]
 METRIC_TESTS = ["tests/test_metrics.py", "tests/test_tables.py", "tests/test_run.py"]

@@ -13,6 +13,8 @@ import torch
 
 from tests.conftest import forward_calib_dict
 from trav.data import Calib, Frame, Sequence, Trajectory
+from trav.labelers.ours import OursLabeler
+from trav.stages.context import Footprint
 from trav.vision.base import Candidates, FeatureBackbone, PromptableSegmenter
 
 W, H, F = 192, 128, 96.0
@@ -21,6 +23,18 @@ OBST = ROAD - 3.0
 GRASS = np.array([60.0, 140.0, 60.0])
 SKY = np.array([120.0, 170.0, 230.0])
 BOX = ((6.0, 7.0), (1.2, 2.2), (-1.0, -0.4))  # x, y, z ranges (m)
+
+
+def footprint() -> Footprint:
+    """The footprint the labeler tests use: LiDAR 1 m up, 0.5 m radius, 100 future poses."""
+    return Footprint(sensor_height=1.0, radius=0.5, n_future=100)
+
+
+def ours(sam: PromptableSegmenter | None = None, **kw) -> OursLabeler:
+    """``OursLabeler`` on the fake backends (``ColourSAM`` unless ``sam``) and :func:`footprint`;
+    ``kw``: its settings."""
+    return OursLabeler(segmenter=sam if sam is not None else ColourSAM(), features=ColourFeatures(),
+                       footprint=footprint(), **kw)
 
 
 def calib() -> Calib:
@@ -119,7 +133,11 @@ class ColourSAM(PromptableSegmenter):
 
     def __init__(self) -> None:
         super().__init__()
+        # what each _predict call got and gave: (pos, neg) prompts, (multimask, number of
+        # negatives), the Candidates returned
         self.calls: list[tuple[np.ndarray, np.ndarray]] = []
+        self.flags: list[tuple[bool, int]] = []
+        self.results: list[Candidates] = []
 
     def _encode(self, image: np.ndarray) -> None:
         self.img = image.astype(np.float32)
@@ -159,7 +177,10 @@ class ColourSAM(PromptableSegmenter):
         sc = np.array(self.SCORES, np.float32)
         if not multimask:
             lg, sc = lg[1:2], sc[1:2]
-        return Candidates(lg > 0, sc, lg)
+        out = Candidates(lg > 0, sc, lg)
+        self.flags.append((multimask, len(neg)))
+        self.results.append(out)
+        return out
 
 
 class ColourFeatures(FeatureBackbone):

@@ -14,9 +14,8 @@ import yaml
 
 from tests import labeler_scene as scene
 from trav.registry import LABELERS, LOSSES
-from trav.stages.context import Footprint
 
-CONF = Path(__file__).resolve().parents[1] / "conf"
+CONF = Path(__file__).resolve().parents[2] / "conf"
 
 
 @pytest.mark.parametrize("name", ["evaa", "ftfoot", "vstrong", "refined", "lovasz_dense"])
@@ -35,7 +34,7 @@ def test_a_labeler_built_by_name_holds_its_conf_values(name):
     cfg = yaml.safe_load((CONF / "labeler" / f"{name}.yaml").read_text())
     cls = LABELERS.get(name)
     offer = {"segmenter": scene.ColourSAM(), "features": scene.ColourFeatures(),
-             "footprint": Footprint(sensor_height=1.0, radius=0.5, n_future=100)}
+             "footprint": scene.footprint()}
     params = inspect.signature(cls).parameters
     lab = cls(**{k: v for k, v in offer.items() if k in params})
     checked = 0
@@ -91,11 +90,11 @@ def test_scoring_function_defaults_give_the_conf_values_results():
 def test_ours_built_by_name_holds_its_conf_values_and_fallbacks():
     """ours keeps its T_geo settings in ``geo``; K and the T_geo constants are per-dataset
     values in conf whose fallbacks (no dataset block) are RELLIS-3D's."""
-    from tests.test_rules_defaults import _literal as fallback
+    from tests.rules.test_rules_defaults import _literal as fallback
 
     cfg = yaml.safe_load((CONF / "labeler" / "ours.yaml").read_text())
     lab = LABELERS.get("ours")(segmenter=scene.ColourSAM(), features=scene.ColourFeatures(),
-                               footprint=Footprint(sensor_height=1.0, radius=0.5, n_future=100))
+                               footprint=scene.footprint())
     assert lab.num_prompts == fallback(cfg["num_prompts"]) == 25
     want = {"c_step": cfg["c_step"], "c_slope": cfg["c_slope"], "w_step": cfg["w_step"], "w_slope": cfg["w_slope"],
             "cell": cfg["step_cell"], "neighbourhood": cfg["step_neighbourhood"], "max_range": cfg["max_range"]}
@@ -107,7 +106,7 @@ def test_ours_built_by_name_holds_its_conf_values_and_fallbacks():
 def test_ours_debug_maps_have_their_documented_types():
     seq, _ = scene.sequence(traj=scene.trajectory(rate=10.0))
     lab = LABELERS.get("ours")(segmenter=scene.ColourSAM(), features=scene.ColourFeatures(),
-                               footprint=Footprint(sensor_height=1.0, radius=0.5, n_future=100))
+                               footprint=scene.footprint())
     d = lab.label(seq, seq[0]).debug
     H, W = seq[0].image.shape[:2]
     assert d["scores"].dtype == np.float32 and d["similarity"].dtype == np.float32

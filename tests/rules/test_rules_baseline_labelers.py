@@ -38,25 +38,13 @@ def test_evaa_min_travel_and_min_footprint_px_are_its_own():
         _evaa(min_footprint_px=10**7).label(seq, seq[0])
 
 
-class _RecordingSAM(scene.ColourSAM):
-    """ColourSAM that also records the multimask flag and the negative prompts it was given."""
-
-    def __init__(self) -> None:
-        super().__init__()
-        self.flags: list[tuple[bool, int]] = []
-
-    def _predict(self, pos, neg, multimask):
-        self.flags.append((multimask, len(neg)))
-        return super()._predict(pos, neg, multimask)
-
-
 @pytest.mark.parametrize("multimask", [True, False])
 def test_evaa_prompts_sam_with_the_footprint_only_and_keeps_the_best_score(multimask):
     import numpy as np
 
     seq, _ = scene.sequence(traj=scene.trajectory(rate=10.0))
-    sam = _RecordingSAM()
-    fp = Footprint(sensor_height=1.0, radius=0.5, n_future=100)
+    sam = scene.ColourSAM()
+    fp = scene.footprint()
     res = EvaaLabeler(segmenter=sam, footprint=fp, multimask=multimask, num_prompts=7).label(seq, seq[0])
     assert sam.flags == [(multimask, 0)]  # one call, no negative prompts
     d = res.debug
@@ -71,7 +59,7 @@ def test_evaa_prompts_sam_with_the_footprint_only_and_keeps_the_best_score(multi
 def _footprint_labeler(**kw):
     from trav.labelers.footprint import FootprintLabeler
 
-    return FootprintLabeler(footprint=Footprint(sensor_height=1.0, radius=0.5, n_future=100), **kw)
+    return FootprintLabeler(footprint=scene.footprint(), **kw)
 
 
 def test_footprint_labeler_horizon_travel_and_size():

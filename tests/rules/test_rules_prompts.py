@@ -9,16 +9,13 @@ import numpy as np
 
 from tests import labeler_scene as scene
 from trav.labelers.ours import OursLabeler
-from trav.stages.context import Footprint
 
 W, H = 192, 100
 
 
 def _labeler() -> OursLabeler:
     # px values given at the image's own width: delta 5 px, dilation 30 px
-    return OursLabeler(segmenter=scene.ColourSAM(), features=scene.ColourFeatures(),
-                       footprint=Footprint(sensor_height=1.0, radius=0.5, n_future=100),
-                       reference_width=W, delta_px=5, dilation_radius_px=30)
+    return scene.ours(reference_width=W, delta_px=5, dilation_radius_px=30)
 
 
 def _masks():
@@ -74,10 +71,7 @@ def test_ours_min_travel_and_min_footprint_px_are_its_own():
 
     seq, _ = scene.sequence(traj=scene.trajectory(rate=10.0))  # 1 m/s over the 100 future poses
 
-    def ours(**kw):
-        return OursLabeler(segmenter=scene.ColourSAM(), features=scene.ColourFeatures(),
-                           footprint=Footprint(sensor_height=1.0, radius=0.5, n_future=100), **kw)
-
+    ours = scene.ours
     ours(min_travel=9.0).label(seq, seq[0])
     with pytest.raises(SkipFrame, match="no future motion"):
         ours(min_travel=11.0).label(seq, seq[0])

@@ -151,15 +151,6 @@ def test_similarity_mask_without_footprint_is_empty():
 # -- ours: where its settings and candidates go ------------------------------------------
 
 
-def _ours_with(sam, **kw):
-    from tests import labeler_scene as scene
-    from trav.labelers.ours import OursLabeler
-    from trav.stages.context import Footprint
-
-    return OursLabeler(segmenter=sam, features=scene.ColourFeatures(),
-                       footprint=Footprint(sensor_height=1.0, radius=0.5, n_future=100), **kw)
-
-
 def _distinct_sam():
     """ColourSAM whose candidates always differ (one marker pixel each), with scores that make
     the last but one the best."""
@@ -188,7 +179,7 @@ def test_m_sam_is_the_best_scored_candidate_of_the_footprint_call():
 
     seq, _ = scene.sequence(traj=scene.trajectory(rate=10.0))
     sam = _distinct_sam()
-    res = _ours_with(sam).label(seq, seq[0])
+    res = scene.ours(sam).label(seq, seq[0])
     m = res.debug["sam_fp_mask"]
     assert m[0, 1] and not m[0, 0] and not m[0, 2]   # candidate 1 of 3 (score 0.95)
 
@@ -206,7 +197,7 @@ def test_ours_hands_the_similarity_settings_to_similarity_mask(monkeypatch):
 
     monkeypatch.setattr(ours_mod, "similarity_mask", spy)
     seq, _ = scene.sequence(traj=scene.trajectory(rate=10.0))
-    _ours_with(scene.ColourSAM(), sim_quantile=20.0, sim_margin=0.7).label(seq, seq[0])
+    scene.ours(scene.ColourSAM(), sim_quantile=20.0, sim_margin=0.7).label(seq, seq[0])
     assert seen == {"quantile": 20.0, "margin": 0.7}
 
 
@@ -215,7 +206,7 @@ def test_without_positive_candidates_the_refined_call_keeps_the_footprint_prompt
 
     seq, _ = scene.sequence(traj=scene.trajectory(rate=10.0))
     sam = scene.ColourSAM()
-    res = _ours_with(sam, tau_pos=1.5).label(seq, seq[0])   # no T_geo above 1.5: no positive
+    res = scene.ours(sam, tau_pos=1.5).label(seq, seq[0])   # no T_geo above 1.5: no positive
     assert (res.sparse_labels == 1).sum() == 0 and (res.sparse_labels == 0).sum() > 0
     (pos0, _), (pos1, neg1) = sam.calls
     np.testing.assert_array_equal(pos1, pos0)
@@ -312,12 +303,11 @@ def test_points_in_footprint_bev_follows_the_trajectory_on_its_own_fine_grid():
     points well inside the swept strip are in, points 0.2 m beyond its edge or its ends out."""
     from tests import labeler_scene as scene
     from trav.labelers.common import future_trajectory, points_in_footprint_bev
-    from trav.stages.context import Footprint
 
     pts = _ground_grid()
     seq, _ = scene.sequence(traj=scene.trajectory(rate=10.0), points=pts)
     frame = seq[0]
-    traj = future_trajectory(seq, frame, Footprint(sensor_height=1.0, radius=0.5, n_future=100))
+    traj = future_trajectory(seq, frame, scene.footprint())
     end = float(traj.poses[-1, 0, 3])
     assert end == pytest.approx(10.0)
     got = points_in_footprint_bev(frame, traj, h=1.0, r=0.5)

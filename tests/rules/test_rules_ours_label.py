@@ -9,26 +9,7 @@ import numpy as np
 import pytest
 
 from tests import labeler_scene as scene
-from trav.labelers.ours import OursLabeler
 from trav.labelers.similarity import similarity_mask
-from trav.stages.context import Footprint
-
-
-class RecordingSAM(scene.ColourSAM):
-    def __init__(self) -> None:
-        super().__init__()
-        self.flags, self.results = [], []
-
-    def _predict(self, pos, neg, multimask):
-        out = super()._predict(pos, neg, multimask)
-        self.flags.append((multimask, len(neg)))
-        self.results.append(out)
-        return out
-
-
-def _ours(sam=None, **kw) -> OursLabeler:
-    return OursLabeler(segmenter=sam or scene.ColourSAM(), features=scene.ColourFeatures(),
-                       footprint=Footprint(sensor_height=1.0, radius=0.5, n_future=100), **kw)
 
 
 def _noisy_sequence():
@@ -41,8 +22,8 @@ def _noisy_sequence():
 @pytest.mark.parametrize("multimask", [True, False])
 def test_two_sam_calls_and_m_sam_is_the_best_scored_first_candidate(multimask):
     seq, _ = scene.sequence(traj=scene.trajectory(rate=10.0))
-    sam = RecordingSAM()
-    res = _ours(sam, multimask=multimask).label(seq, seq[0])
+    sam = scene.ColourSAM()
+    res = scene.ours(sam, multimask=multimask).label(seq, seq[0])
     (mm0, n_neg0), (mm1, n_neg1) = sam.flags
     assert (mm0, n_neg0, mm1) == (multimask, 0, multimask) and n_neg1 > 0
     first = sam.results[0]
@@ -55,8 +36,8 @@ def test_two_sam_calls_and_m_sam_is_the_best_scored_first_candidate(multimask):
 
 def test_without_refined_prompts_one_call_and_no_negative_prompts():
     seq, _ = scene.sequence(traj=scene.trajectory(rate=10.0))
-    sam = RecordingSAM()
-    res = _ours(sam, refined_prompts=False).label(seq, seq[0])
+    sam = scene.ColourSAM()
+    res = scene.ours(sam, refined_prompts=False).label(seq, seq[0])
     assert len(sam.flags) == 1
     neg = res.debug["neg_prompts"]
     assert neg.shape == (0, 2) and neg.dtype == np.float32
@@ -64,27 +45,27 @@ def test_without_refined_prompts_one_call_and_no_negative_prompts():
 
 def test_tau_and_the_t_geo_constants_reach_the_scores():
     seq = _noisy_sequence()
-    base = _ours().label(seq, seq[0])
-    low_tau = _ours(tau=30.0).label(seq, seq[0])
+    base = scene.ours().label(seq, seq[0])
+    low_tau = scene.ours(tau=30.0).label(seq, seq[0])
     assert float(low_tau.debug["b_step"]) < float(base.debug["b_step"])
     assert float(low_tau.debug["b_slope"]) < float(base.debug["b_slope"])
-    sharp = _ours(c_step=0.02).label(seq, seq[0])   # the same baselines, other scores
+    sharp = scene.ours(c_step=0.02).label(seq, seq[0])   # the same baselines, other scores
     assert float(sharp.debug["b_step"]) == float(base.debug["b_step"])
     assert len(sharp.sparse_uv) != len(base.sparse_uv)
 
 
 def test_occlusion_setting_reaches_the_projection():
     seq, _ = scene.sequence(traj=scene.trajectory(rate=10.0))
-    with_occ = _ours().label(seq, seq[0])
-    without = _ours(occlusion=False).label(seq, seq[0])
+    with_occ = scene.ours().label(seq, seq[0])
+    without = scene.ours(occlusion=False).label(seq, seq[0])
     assert len(without.sparse_uv) > 2 * len(with_occ.sparse_uv)  # points behind the box count too
 
 
 def test_similarity_threshold_settings_reach_the_similarity_mask():
     seq, _ = scene.sequence(traj=scene.trajectory(rate=10.0))
-    lab = _ours(sim_quantile=20.0, sim_margin=1.0)
+    lab = scene.ours(sim_quantile=20.0, sim_margin=1.0)
     res = lab.label(seq, seq[0])
     frame = seq[0]
     _, want = similarity_mask(lab.features(frame.image), res.debug["footprint"], quantile=20.0, margin=1.0)
     np.testing.assert_array_equal(res.debug["sim_mask"], want)
-    assert not np.array_equal(want, _ours().label(seq, seq[0]).debug["sim_mask"])
+    assert not np.array_equal(want, scene.ours().label(seq, seq[0]).debug["sim_mask"])

@@ -14,7 +14,7 @@ import yaml
 
 from trav.registry import LABELERS, LOSSES
 
-CONF = Path(__file__).resolve().parents[1] / "conf"
+CONF = Path(__file__).resolve().parents[2] / "conf"
 SELECT = re.compile(r"^\$\{oc\.select:[\w.]+,(.+)\}$")
 
 

@@ -11,7 +11,7 @@ import yaml
 
 from trav.datasets.datamodule import LabelledFrames
 
-CONF = Path(__file__).resolve().parents[1] / "conf" / "config.yaml"
+CONF = Path(__file__).resolve().parents[2] / "conf" / "config.yaml"
 
 
 def test_labelled_frames_defaults_equal_the_train_conf():
