@@ -1,0 +1,127 @@
+"""The dense CRF's glue to pydensecrf and its backend choice, with a recording stand-in for
+``pydensecrf.densecrf`` (the real module builds from source, ``pip install pydensecrf2``, and
+is not installed on CI): what trav hands the C++ CRF (its size W x H, the unary
+``-log([1 - p, p])`` as (2, H*W), both kernels' parameters, the iteration count) and how it
+reads the posterior back. The agreement of the two backends on a toy image is in
+``tests/test_labelers_ralcf.py`` (it runs where pydensecrf is installed)."""
+
+from __future__ import annotations
+
+import sys
+import types
+
+import numpy as np
+import pytest
+
+from trav.labelers.crf import _unary, dense_crf, have_pydensecrf
+
+
+class _DenseCRF2D:
+    """Records every call; ``inference`` returns a posterior whose class-1 row is 0..1 in
+    C order, so a wrong reshape or the wrong row shows."""
+
+    made: list[_DenseCRF2D] = []
+
+    def __init__(self, w, h, n_labels):
+        self.size, self.calls = (w, h, n_labels), []
+        _DenseCRF2D.made.append(self)
+
+    def setUnaryEnergy(self, u):
+        self.calls.append(("unary", np.array(u)))
+
+    def addPairwiseGaussian(self, **kw):
+        self.calls.append(("gaussian", kw))
+
+    def addPairwiseBilateral(self, **kw):
+        self.calls.append(("bilateral", kw))
+
+    def inference(self, n):
+        self.calls.append(("inference", n))
+        w, h, k = self.size
+        q1 = np.linspace(0.0, 1.0, w * h, dtype=np.float32)
+        return np.stack([1 - q1, q1])
+
+
+@pytest.fixture
+def fake_pydensecrf(monkeypatch):
+    pkg, mod = types.ModuleType("pydensecrf"), types.ModuleType("pydensecrf.densecrf")
+    mod.DenseCRF2D = _DenseCRF2D
+    pkg.densecrf = mod
+    monkeypatch.setitem(sys.modules, "pydensecrf", pkg)
+    monkeypatch.setitem(sys.modules, "pydensecrf.densecrf", mod)
+    _DenseCRF2D.made.clear()
+    return _DenseCRF2D.made
+
+
+def test_have_pydensecrf_follows_the_import(fake_pydensecrf, monkeypatch):
+    assert have_pydensecrf()
+    monkeypatch.setitem(sys.modules, "pydensecrf.densecrf", None)  # import raises ImportError
+    assert not have_pydensecrf()
+
+
+def test_unary_is_minus_log_of_both_classes_clipped():
+    p = np.array([[0.0, 0.25], [0.5, 1.0]])
+    u = _unary(p)
+    assert u.shape == (2, 2, 2) and u.dtype == np.float32
+    pc = np.clip(p, 1e-5, 1 - 1e-5).astype(np.float32)  # 1 - 1e-5 rounds in float32
+    np.testing.assert_allclose(u[1], -np.log(pc), rtol=1e-5)
+    np.testing.assert_allclose(u[0], -np.log(np.float32(1) - pc), rtol=1e-5)
+    np.testing.assert_allclose(u[:, 0, 0], [0.0, -np.log(1e-5)], rtol=1e-4, atol=1e-4)
+    np.testing.assert_allclose(_unary(p, eps=0.1)[1, 0, 0], -np.log(0.1), rtol=1e-6)
+
+
+@pytest.mark.parametrize("backend", ["pydensecrf", "auto"])
+def test_pydensecrf_gets_the_size_unary_kernels_and_iterations(fake_pydensecrf, backend):
+    """A 3 x 5 image (H x W): DenseCRF2D(5, 3, 2); the unary is (2, 15) in C order of the
+    (H, W) map with NaN read as 0.5; the kernels get their own keyword values; the result is
+    the posterior's class-1 row as (3, 5) float32."""
+    H, W = 3, 5
+    rng = np.random.default_rng(0)
+    image = rng.integers(0, 256, (H, W, 3)).astype(np.uint8)
+    prob = rng.uniform(0.05, 0.95, (H, W)).astype(np.float32)
+    prob[1, 2] = np.nan
+    q = dense_crf(image, prob, n_iter=7, pos_w=1.5, pos_xy_std=2.5, bi_w=6.0, bi_xy_std=11.0,
+                  bi_rgb_std=9.0, backend=backend)
+    (crf,) = fake_pydensecrf
+    assert crf.size == (W, H, 2)
+    kinds = [c[0] for c in crf.calls]
+    assert kinds == ["unary", "gaussian", "bilateral", "inference"]
+    u = crf.calls[0][1]
+    p = prob.copy()
+    p[1, 2] = 0.5
+    assert u.shape == (2, H * W) and u.dtype == np.float32 and u.flags["C_CONTIGUOUS"]
+    np.testing.assert_allclose(u, -np.log(np.stack([1 - p, p])).reshape(2, -1), rtol=1e-5)
+    assert crf.calls[1][1] == {"sxy": 2.5, "compat": 1.5}
+    bil = crf.calls[2][1]
+    assert {k: v for k, v in bil.items() if k != "rgbim"} == {"sxy": 11.0, "srgb": 9.0, "compat": 6.0}
+    np.testing.assert_array_equal(bil["rgbim"], image)
+    assert bil["rgbim"].flags["C_CONTIGUOUS"]
+    assert crf.calls[3] == ("inference", 7) and type(crf.calls[3][1]) is int
+    assert q.shape == (H, W) and q.dtype == np.float32
+    np.testing.assert_allclose(q, np.linspace(0, 1, H * W).reshape(H, W), rtol=1e-6)
+
+
+def test_the_defaults_are_ralcfs_crf_settings(fake_pydensecrf):
+    """RALCF's post-processing: Gaussian sxy 5 weight 3, bilateral sxy 25 srgb 3 weight 4,
+    10 iterations (the module docstring)."""
+    dense_crf(np.zeros((2, 2, 3), np.uint8), np.full((2, 2), 0.5), backend="pydensecrf")
+    (crf,) = fake_pydensecrf
+    assert crf.calls[1][1] == {"sxy": 5.0, "compat": 3.0}
+    assert {k: v for k, v in crf.calls[2][1].items() if k != "rgbim"} == {"sxy": 25.0, "srgb": 3.0,
+                                                                           "compat": 4.0}
+    assert crf.calls[3] == ("inference", 10)
+
+
+def test_auto_takes_torch_without_pydensecrf_and_torch_never_calls_it(fake_pydensecrf, monkeypatch):
+    image = np.zeros((4, 4, 3), np.uint8)
+    prob = np.full((4, 4), 0.8, np.float32)
+    q = dense_crf(image, prob, backend="torch")
+    assert fake_pydensecrf == [] and q.shape == (4, 4) and (q > 0.5).all()
+    monkeypatch.setitem(sys.modules, "pydensecrf.densecrf", None)
+    monkeypatch.setitem(sys.modules, "pydensecrf", None)
+    np.testing.assert_array_equal(dense_crf(image, prob, backend="auto"), q)
+    assert fake_pydensecrf == []
+    with pytest.raises(ValueError, match="crf backend must be auto, pydensecrf or torch, got 'cuda'"):
+        dense_crf(image, prob, backend="cuda")
+    with pytest.raises(ValueError, match=r"image \(4, 4\) and prob \(3, 4\) differ in size"):
+        dense_crf(image, prob[:3], backend="torch")
