@@ -125,3 +125,40 @@ def test_auto_takes_torch_without_pydensecrf_and_torch_never_calls_it(fake_pyden
         dense_crf(image, prob, backend="cuda")
     with pytest.raises(ValueError, match=r"image \(4, 4\) and prob \(3, 4\) differ in size"):
         dense_crf(image, prob[:3], backend="torch")
+
+
+def _image_and_prob(H: int, W: int):
+    """A bright right half (the edge at W/2) and a soft label that puts the edge at W/3."""
+    rng = np.random.default_rng(1)
+    image = np.full((H, W, 3), 40, np.uint8)
+    image[:, W // 2:] = 210
+    image = np.clip(image + rng.integers(-10, 11, image.shape), 0, 255).astype(np.uint8)
+    prob = np.where(np.arange(W)[None] >= W // 3, 0.7, 0.3).repeat(H, 0).astype(np.float32)
+    return image, prob
+
+
+@pytest.mark.parametrize("shape", [(32, 64), (64, 32), (4, 64), (64, 4)])
+def test_torch_crf_above_max_side_is_the_crf_of_the_area_downsampled_frame_upsampled(shape):
+    """Above ``max_side`` the torch backend works at scale s = max_side / long side: the image
+    and the soft label area-downsampled to (round(H s), round(W s)) (at least 1 pixel), the
+    kernels' pixel widths times s, and the posterior upsampled bilinearly to (H, W). Here
+    max_side 16 gives s = 1/4 and the same CRF is run by hand at the low resolution (where
+    s = 1) from cv2's own resizes; the thin frames round a side to 1 pixel."""
+    import cv2
+
+    H, W = shape
+    image, prob = _image_and_prob(H, W)
+    kw = {"n_iter": 4, "pos_w": 3.0, "bi_w": 4.0, "bi_rgb_std": 13.0, "backend": "torch", "taps": 2}
+    got = dense_crf(image, prob, pos_xy_std=4.0, bi_xy_std=8.0, max_side=16, **kw)
+    h, w = max(1, round(H / 4)), max(1, round(W / 4))
+    small = dense_crf(cv2.resize(image, (w, h), interpolation=cv2.INTER_AREA),
+                      cv2.resize(prob, (w, h), interpolation=cv2.INTER_AREA),
+                      pos_xy_std=1.0, bi_xy_std=2.0, max_side=10**6, **kw)
+    assert small.shape == (h, w)
+    want = cv2.resize(small, (W, H), interpolation=cv2.INTER_LINEAR)
+    assert got.shape == (H, W) and got.dtype == np.float32
+    np.testing.assert_allclose(got, want, atol=1e-5)
+    # and the CRF did move the label (towards the image's edge at W/2)
+    blurred = cv2.resize(cv2.resize(prob, (w, h), interpolation=cv2.INTER_AREA), (W, H))
+    assert np.abs(got - blurred).max() > 0.05
+

@@ -48,3 +48,16 @@ def test_points_with_a_nan_score_or_a_nan_pixel_are_dropped_not_the_rest():
     out = interpolate_scores(uv, val, (11, 11))
     np.testing.assert_allclose(out, interpolate_scores(uv[:4], val[:4], (11, 11)), atol=1e-6)
     np.testing.assert_allclose(out[:, 5], 1.0 - np.arange(11) / 10.0, atol=1e-6)
+
+
+def test_fuse_mean_is_float32_with_nan_where_neither_is_finite():
+    """float32 in, float32 out (the mean of float32 maps divided by an int count would be
+    float64): 0.25 and 0.5 -> 0.375; one finite value -> itself; none -> NaN."""
+    from trav.labelers.ralcf import fuse_mean
+
+    a = np.array([[0.25, np.nan, np.nan]], np.float32)
+    b = np.array([[0.5, 0.7, np.nan]], np.float32)
+    f = fuse_mean(a, b)
+    assert f.dtype == np.float32 and f.shape == (1, 3)
+    np.testing.assert_array_equal(f[0, :2], np.array([0.375, 0.7], np.float32))
+    assert np.isnan(f[0, 2])
