@@ -162,3 +162,62 @@ def test_torch_crf_above_max_side_is_the_crf_of_the_area_downsampled_frame_upsam
     blurred = cv2.resize(cv2.resize(prob, (w, h), interpolation=cv2.INTER_AREA), (W, H))
     assert np.abs(got - blurred).max() > 0.05
 
+
+
+def _mean_field_by_hand(image, prob, n_iter, kernels, taps):
+    """The torch backend's model (module docstring), pixel by pixel with plain loops: for each
+    kernel (weight, pixel std, colour std or None) the taps at offsets (-m..m) d, d = max(1,
+    round(2 sigma / m)), inside the image; k_ij = exp(-|offset|^2 / (2 sigma^2) - |I_i -
+    I_j|^2 / (2 srgb^2)); n_i = 1 / sqrt(sum_j k_ij); message_i = sum over kernels of w n_i
+    sum_j k_ij n_j Q_j; Q = softmax(-U + message), U = -log([1 - p, p]) from p clipped to
+    [1e-5, 1 - 1e-5]; Q starts at softmax(-U)."""
+    H, W = prob.shape
+    img = image.astype(np.float64)
+    p = np.clip(prob.astype(np.float64), 1e-5, 1 - 1e-5)
+    U = -np.log(np.stack([1 - p, p], -1))                       # (H, W, 2)
+
+    def softmax(x):
+        e = np.exp(x - x.max(-1, keepdims=True))
+        return e / e.sum(-1, keepdims=True)
+
+    taps_of = []
+    for wt, sig, srgb in kernels:
+        d = max(1, round(2 * sig / taps))
+        offs = [(a * d, b * d) for a in range(-taps, taps + 1) for b in range(-taps, taps + 1)]
+        k = {}
+        for y in range(H):
+            for x in range(W):
+                for dy, dx in offs:
+                    yy, xx = y + dy, x + dx
+                    if 0 <= yy < H and 0 <= xx < W:
+                        e = (dy * dy + dx * dx) / (2 * sig**2)
+                        if srgb is not None:
+                            e += ((img[y, x] - img[yy, xx]) ** 2).sum() / (2 * srgb**2)
+                        k[(y, x, yy, xx)] = np.exp(-e)
+        n = np.zeros((H, W))
+        for (y, x, _, _), v in k.items():
+            n[y, x] += v
+        taps_of.append((wt, k, 1 / np.sqrt(n)))
+    Q = softmax(-U)
+    for _ in range(n_iter):
+        msg = np.zeros((H, W, 2))
+        for wt, k, n in taps_of:
+            for (y, x, yy, xx), v in k.items():
+                msg[y, x] += wt * n[y, x] * v * n[yy, xx] * Q[yy, xx]
+        Q = softmax(-U + msg)
+    return Q[..., 1]
+
+
+@pytest.mark.parametrize("taps,pos_xy,bi_xy", [(2, 1.0, 2.0), (1, 1.0, 3.0)])
+def test_torch_mean_field_equals_the_model_worked_out_pixel_by_pixel(taps, pos_xy, bi_xy):
+    """A 6 x 7 frame at full resolution, two kernels of different weights (the bilateral one
+    dilated: d = 2 or 6 > 1), three iterations: the torch backend's posterior equals the
+    loops' to float32 precision."""
+    rng = np.random.default_rng(3)
+    image = rng.integers(90, 160, (6, 7, 3)).astype(np.uint8)
+    prob = rng.uniform(0.1, 0.9, (6, 7)).astype(np.float32)
+    got = dense_crf(image, prob, n_iter=3, pos_w=1.5, pos_xy_std=pos_xy, bi_w=2.5,
+                    bi_xy_std=bi_xy, bi_rgb_std=20.0, backend="torch", taps=taps)
+    want = _mean_field_by_hand(image, prob, 3, [(1.5, pos_xy, None), (2.5, bi_xy, 20.0)], taps)
+    np.testing.assert_allclose(got, want, atol=2e-5)
+    assert np.abs(want - prob).max() > 0.05  # the CRF moved the label
