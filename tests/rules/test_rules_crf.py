@@ -103,9 +103,12 @@ def test_pydensecrf_gets_the_size_unary_kernels_and_iterations(fake_pydensecrf, 
 
 def test_the_defaults_are_ralcfs_crf_settings(fake_pydensecrf):
     """RALCF's post-processing: Gaussian sxy 5 weight 3, bilateral sxy 25 srgb 3 weight 4,
-    10 iterations (the module docstring)."""
-    dense_crf(np.zeros((2, 2, 3), np.uint8), np.full((2, 2), 0.5), backend="pydensecrf")
+    10 iterations (the module docstring). An int64 image reaches pydensecrf as uint8 (its
+    ``rgbim`` must be)."""
+    dense_crf(np.full((2, 2, 3), 7, np.int64), np.full((2, 2), 0.5), backend="pydensecrf")
     (crf,) = fake_pydensecrf
+    rgb = crf.calls[2][1]["rgbim"]
+    assert rgb.dtype == np.uint8 and (rgb == 7).all()
     assert crf.calls[1][1] == {"sxy": 5.0, "compat": 3.0}
     assert {k: v for k, v in crf.calls[2][1].items() if k != "rgbim"} == {"sxy": 25.0, "srgb": 3.0,
                                                                            "compat": 4.0}
@@ -221,3 +224,16 @@ def test_torch_mean_field_equals_the_model_worked_out_pixel_by_pixel(taps, pos_x
     want = _mean_field_by_hand(image, prob, 3, [(1.5, pos_xy, None), (2.5, bi_xy, 20.0)], taps)
     np.testing.assert_allclose(got, want, atol=2e-5)
     assert np.abs(want - prob).max() > 0.05  # the CRF moved the label
+
+
+def test_torch_defaults_are_ralcfs_kernels_6_taps_and_a_256_px_working_side():
+    """The torch backend's own settings (not in conf/: they set its approximation): 6 taps a
+    side and a long side of at most 256 px; on a 300 x 40 frame both matter (s = 256 / 300;
+    the 25 px bilateral kernel is sampled every 7 px with 6 taps, every 6 with 7)."""
+    image, prob = _image_and_prob(40, 300)
+    explicit = dense_crf(image, prob, n_iter=10, pos_w=3.0, pos_xy_std=5.0, bi_w=4.0, bi_xy_std=25.0,
+                         bi_rgb_std=3.0, backend="torch", max_side=256, taps=6)
+    np.testing.assert_array_equal(dense_crf(image, prob, backend="torch"), explicit)
+    for other in ({"taps": 7}, {"max_side": 300}, {"n_iter": 11}):
+        kw = {"backend": "torch", **other}
+        assert np.abs(dense_crf(image, prob, **kw) - explicit).max() > 1e-4, other
