@@ -49,6 +49,6 @@ def test_t_geo_unit_keeps_a_tensor_a_tensor():
 
 @pytest.mark.parametrize("w", [(0.0, 0.0), (0.5, -0.5), (-1.0, 0.0)])
 def test_t_geo_unit_refuses_weights_that_do_not_sum_above_0(w):
-    with pytest.raises(ValueError, match=r"w_step \+ w_slope must be > 0"):
+    with pytest.raises(ValueError, match=r"^w_step \+ w_slope must be > 0$"):
         t_geo_unit(np.array([0.0]), np.array([0.0]), b_step=0.0, b_slope=0.0, c_step=0.1,
                    c_slope=0.15, w_step=w[0], w_slope=w[1])
