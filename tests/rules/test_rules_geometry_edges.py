@@ -1,0 +1,73 @@
+"""Geometry helpers at their edges: ``pixel_lookup`` for coordinates off the image (clipped
+to the border, as documented), ``disk_dilate`` at radius 0 and 1, ``geometric_baseline`` with
+a 0/1 mask and its default tau, and ``geometric_score``'s defaults (RELLIS-3D's conf values)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+
+def test_pixel_lookup_clips_coordinates_off_the_image_to_its_border():
+    from trav.geometry.projection import pixel_lookup
+
+    H, W = 4, 5
+    img = np.arange(H * W).reshape(H, W)  # value = 5 row + col
+    uv = np.array([[-3.0, 1.0], [0.0, 1.0], [6.0, 2.0], [4.4, 2.0], [2.0, -2.0], [2.0, 7.0], [1.6, 2.5]])
+    want = [5 * 1 + 0, 5 * 1 + 0, 5 * 2 + 4, 5 * 2 + 4, 5 * 0 + 2, 5 * 3 + 2, 5 * 2 + 2]  # (1.6, 2.5): v rounds to even 2
+    np.testing.assert_array_equal(pixel_lookup(img, uv), want)
+    rgb = np.stack([img, -img], -1)
+    np.testing.assert_array_equal(pixel_lookup(rgb, uv)[:, 1], -np.array(want))
+
+
+def test_disk_dilate_radius_1_is_the_3x3_cross_and_0_returns_a_bool_copy():
+    import cv2
+
+    from trav.labelers.common import disk_dilate
+
+    m = np.zeros((5, 5), np.uint8)
+    m[2, 2] = 1
+    out = disk_dilate(m, 1.0)
+    want = np.zeros((5, 5), bool)
+    want[1:4, 1:4] = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (3, 3)).astype(bool)
+    np.testing.assert_array_equal(out, want)
+    assert want.sum() == 5  # OpenCV's 3 x 3 ellipse is the cross
+    z = disk_dilate(m, 0.0)
+    assert z.dtype == bool and z.sum() == 1 and z[2, 2]
+
+
+def test_geometric_baseline_reads_a_0_1_mask_as_bool_and_defaults_to_the_80th_percentile():
+    from trav.geometry.terrain import geometric_baseline
+
+    values = np.array([5.0, 1.0, 2.0, 3.0, 4.0, np.nan, 100.0], np.float32)
+    mask = np.array([0, 1, 1, 1, 1, 1, 0], np.uint8)  # 1..4 and a NaN inside
+    want = float(np.percentile([1.0, 2.0, 3.0, 4.0], 80))
+    assert want == pytest.approx(3.4)
+    assert geometric_baseline(values, mask) == pytest.approx(want, abs=1e-12)
+    assert geometric_baseline(values, mask.astype(bool), tau=80.0) == pytest.approx(want, abs=1e-12)
+    assert isinstance(geometric_baseline(values, mask), float)
+
+
+def test_geometric_score_defaults_are_rellis_conf_values():
+    """tau 80, c_step 0.1, c_slope 0.15, w 0.5 / 0.5, 0.2 m cells, 1-cell neighbourhood,
+    80 m range, 3 neighbours: conf/labeler/ours.yaml with conf/dataset/rellis.yaml. On a rough
+    scan reaching past 80 m every one of them changes the result."""
+    from trav.geometry.terrain import geometric_score
+
+    rng = np.random.default_rng(0)
+    n = 4000
+    pts = np.column_stack([rng.uniform(-6, 6, n), rng.uniform(-6, 6, n), rng.normal(-1, 0.04, n)])
+    pts[:300, 2] += rng.uniform(0.1, 0.5, 300)
+    far = np.column_stack([rng.uniform(80.1, 80.9, 60), rng.uniform(-0.3, 0.3, 60), rng.normal(-1, 0.04, 60)])
+    pts = np.vstack([pts, far])
+    fp = (np.abs(pts[:, 1]) < 1.0) & (pts[:, 0] > 0) & (pts[:, 0] < 6)
+    explicit = {"tau": 80.0, "c_step": 0.1, "c_slope": 0.15, "w_step": 0.5, "w_slope": 0.5, "cell": 0.2,
+                "neighbourhood": 1, "max_range": 80.0, "min_neighbours": 3}
+    base = geometric_score(pts, fp)
+    ref = geometric_score(pts, fp, **explicit)
+    for k in ("step", "slope", "t_geo"):
+        np.testing.assert_array_equal(base[k], ref[k])
+    for key, other in (("tau", 81.0), ("c_step", 1.1), ("c_slope", 1.15), ("neighbourhood", 2),
+                       ("max_range", 81.0), ("min_neighbours", 6), ("cell", 0.3)):
+        alt = geometric_score(pts, fp, **{**explicit, key: other})
+        assert not np.array_equal(np.nan_to_num(alt["t_geo"], nan=-1), np.nan_to_num(ref["t_geo"], nan=-1)), key
