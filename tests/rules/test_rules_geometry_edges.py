@@ -71,3 +71,27 @@ def test_geometric_score_defaults_are_rellis_conf_values():
                        ("max_range", 81.0), ("min_neighbours", 6), ("cell", 0.3)):
         alt = geometric_score(pts, fp, **{**explicit, key: other})
         assert not np.array_equal(np.nan_to_num(alt["t_geo"], nan=-1), np.nan_to_num(ref["t_geo"], nan=-1)), key
+
+
+def test_t_geo_computes_in_float64_from_float32_input():
+    """float32 step and slope (a LiDAR's usual dtype) -> float64 T_geo equal to the float64
+    computation to 1e-12, not float32 rounding."""
+    from trav.geometry.terrain import t_geo
+
+    step = np.array([0.013, 0.2, 0.37], np.float32)
+    slope = np.array([0.31, 0.05, 0.6], np.float32)
+    kw = {"b_step": 0.01, "b_slope": 0.1, "c_step": 0.1, "c_slope": 0.15, "w_step": 0.5, "w_slope": 0.5}
+    got = t_geo(step, slope, **kw)
+    s64, a64 = step.astype(np.float64), slope.astype(np.float64)
+    want = 0.5 * np.exp(-np.maximum(0, s64 - 0.01) / 0.1) + 0.5 * np.exp(-np.maximum(0, a64 - 0.1) / 0.15)
+    assert got.dtype == np.float64
+    np.testing.assert_allclose(got, want, rtol=1e-12)
+
+
+def test_t_geo_needs_the_slope_when_it_is_weighted():
+    from trav.geometry.terrain import t_geo
+
+    kw = {"b_step": 0.0, "b_slope": 0.0, "c_step": 0.1, "c_slope": 0.15, "w_step": 0.5}
+    with pytest.raises(ValueError, match=r"^t_geo: slope is required when w_slope != 0$"):
+        t_geo(np.array([0.1]), None, w_slope=0.5, **kw)
+    np.testing.assert_allclose(t_geo(np.array([0.1]), None, w_slope=0.0, **kw), [0.5 * np.exp(-1.0)])
