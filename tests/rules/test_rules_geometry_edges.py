@@ -95,3 +95,23 @@ def test_t_geo_needs_the_slope_when_it_is_weighted():
     with pytest.raises(ValueError, match=r"^t_geo: slope is required when w_slope != 0$"):
         t_geo(np.array([0.1]), None, w_slope=0.5, **kw)
     np.testing.assert_allclose(t_geo(np.array([0.1]), None, w_slope=0.0, **kw), [0.5 * np.exp(-1.0)])
+
+
+def test_the_sparse_zbuffer_hides_by_its_window_and_keeps_the_tolerance_limit():
+    """A near point (depth 8) at pixel (3, 2) of a 7 x 5 image, radius 1 (a 3 x 3 min filter),
+    rel_tol 0.25 (limit 8 * 1.25 + 1e-9): far points (depth 20) in the 8 pixels around it are
+    hidden, 2 px away in any direction they are not; at its own pixel a point at exactly the
+    limit stays, one 1e-7 beyond it goes. With radius 0 only its own pixel is shadowed."""
+    from trav.geometry.projection import _visible_zbuffer
+
+    limit = 8.0 * 1.25 + 1e-9
+    pts = [((3, 2), 8.0, True), ((3, 2), limit, True), ((3, 2), 10.0 + 1e-7, False)]
+    pts += [((3 + dc, 2 + dr), 20.0, False) for dc in (-1, 0, 1) for dr in (-1, 0, 1) if (dc, dr) != (0, 0)]
+    pts += [((1, 2), 20.0, True), ((5, 2), 20.0, True), ((3, 0), 20.0, True), ((3, 4), 20.0, True),
+            ((0, 0), 20.0, True)]
+    pix = np.array([p for p, _, _ in pts], np.int64)
+    depth = np.array([d for _, d, _ in pts], np.float64)
+    want = np.array([v for _, _, v in pts])
+    np.testing.assert_array_equal(_visible_zbuffer(pix, depth, 7, 5, 1, 0.25), want)
+    own = (pix == [3, 2]).all(1)
+    np.testing.assert_array_equal(_visible_zbuffer(pix, depth, 7, 5, 0, 0.25), ~own | want)
