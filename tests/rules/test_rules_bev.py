@@ -72,3 +72,37 @@ def test_points_in_footprint_bev_follows_a_reversing_drive():
     inside, outside = d < 0.5 - 0.12, d > 0.5 + 0.2
     assert got[inside].all() and not got[outside].any()
     assert got[inside & (px < -8.5)].sum() > 100
+
+
+def test_points_in_footprint_bev_with_a_pitched_lidar_works_in_the_base_frame():
+    """A LiDAR 1 m up, pitched 20 degrees down (``T_base_lidar``), the base driving 10 m along
+    +x: the footprint is the strip x in [0, 10], |y| < r of the gravity-aligned base frame,
+    whatever the LiDAR's tilt (in the tilted LiDAR frame the strip would be foreshortened)."""
+    import dataclasses
+
+    from tests import labeler_scene as scene
+    from trav.data import Trajectory
+    from trav.geometry.transforms import invert_se3, transform_points
+    from trav.labelers.common import future_trajectory, points_in_footprint_bev
+
+    th = np.deg2rad(20.0)
+    T = np.eye(4)
+    T[:3, :3] = [[np.cos(th), 0, np.sin(th)], [0, 1, 0], [-np.sin(th), 0, np.cos(th)]]  # pitch down
+    T[2, 3] = 1.0
+    x, y = np.meshgrid(np.arange(-1.0, 11.0, 0.05), np.arange(-1.5, 1.5, 0.05))
+    ground_b = np.column_stack([x.ravel(), y.ravel(), np.zeros(x.size)])
+    pts = np.column_stack([transform_points(invert_se3(T), ground_b), np.zeros(x.size)]).astype(np.float32)
+    t = np.arange(0.0, 15.0, 0.1)
+    poses = np.tile(np.eye(4), (len(t), 1, 1))
+    poses[:, 0, 3] = t
+    poses = poses @ T  # T_world_lidar = T_world_base @ T_base_lidar
+    seq, _ = scene.sequence(traj=Trajectory(t, poses), points=pts)
+    frame = seq[0]
+    frame.calib = dataclasses.replace(frame.calib, T_base_lidar=T)
+    traj = future_trajectory(seq, frame, scene.footprint())
+    end = float(traj.poses[-1, 0, 3])
+    got = points_in_footprint_bev(frame, traj, h=1.0, r=0.5)
+    px, py = ground_b[:, 0], ground_b[:, 1]
+    d = np.hypot(np.clip(px, 0.0, end) - px, py)
+    inside, outside = d < 0.5 - 0.12, d > 0.5 + 0.2
+    assert got[inside].all() and not got[outside].any()
