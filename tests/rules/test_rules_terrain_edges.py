@@ -53,3 +53,18 @@ def test_footprint_bev_mask_draws_the_discs_with_n_sides():
     np.testing.assert_array_equal(m16, footprint_bev_mask(np.eye(4), poses, grid, h=1.0, r=1.0, n_sides=16))
     m4 = footprint_bev_mask(np.eye(4), poses, grid, h=1.0, r=1.0, n_sides=4)
     assert m4.sum() < 0.75 * m16.sum()  # a square inscribed in the unit circle: 2 / pi of it
+
+
+def test_step_slope_keeps_points_at_exactly_max_range_and_survives_an_empty_scan():
+    """``max_range`` is inclusive: a flat patch at a horizontal range of exactly 30 m (x = 30,
+    y = 0) is scored with max_range 30; a scan with no finite point within range is all NaN."""
+    from trav.geometry.terrain import step_slope
+
+    pts = np.array([[30.0, 0.0, -1.0]] * 5)
+    step, slope = step_slope(pts, max_range=30.0)
+    np.testing.assert_array_equal(step, np.zeros(5))
+    assert np.isfinite(slope).all()
+    assert np.isnan(step_slope(pts, max_range=29.99)[0]).all()
+    empty = np.array([[np.nan, 0.0, -1.0], [100.0, 0.0, -1.0]])
+    s, a = step_slope(empty)
+    assert s.shape == (2,) and np.isnan(s).all() and np.isnan(a).all()
