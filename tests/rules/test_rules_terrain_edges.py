@@ -68,3 +68,25 @@ def test_step_slope_keeps_points_at_exactly_max_range_and_survives_an_empty_scan
     empty = np.array([[np.nan, 0.0, -1.0], [100.0, 0.0, -1.0]])
     s, a = step_slope(empty)
     assert s.shape == (2,) and np.isnan(s).all() and np.isnan(a).all()
+
+
+def test_step_slope_with_min_neighbours_1_scores_a_lone_point():
+    from trav.geometry.terrain import step_slope
+
+    pts = np.array([[0.0, 0.0, -1.0], [5.0, 5.0, -1.0], [5.05, 5.05, -0.9]])
+    step, _ = step_slope(pts, neighbourhood=0, min_neighbours=1)
+    np.testing.assert_allclose(step, [0.0, 0.1, 0.1], atol=1e-12)
+    assert np.isnan(step_slope(pts, neighbourhood=0, min_neighbours=2)[0][0])
+
+
+def test_in_field_of_view_takes_any_point_in_front_by_default():
+    """``min_depth`` defaults to 0: a point 0.3 m in front on the axis is in view; one at 0 or
+    behind is not."""
+    from tests.conftest import forward_calib_dict
+    from trav.data import Calib
+    from trav.geometry.projection import in_field_of_view
+
+    d = forward_calib_dict()
+    calib = Calib(np.array(d["K"]), np.array(d["T_cam_lidar"]), tuple(d["image_size"]))
+    got = in_field_of_view(np.array([[0.0, 0.0, 0.3], [0.0, 0.0, 0.0], [0.0, 0.0, -1.0]]), calib)
+    np.testing.assert_array_equal(got, [True, False, False])
