@@ -88,5 +88,5 @@ def test_in_field_of_view_takes_any_point_in_front_by_default():
 
     d = forward_calib_dict()
     calib = Calib(np.array(d["K"]), np.array(d["T_cam_lidar"]), tuple(d["image_size"]))
-    got = in_field_of_view(np.array([[0.0, 0.0, 0.3], [0.0, 0.0, 0.0], [0.0, 0.0, -1.0]]), calib)
-    np.testing.assert_array_equal(got, [True, False, False])
+    pts = np.array([[0.0, 0.0, 0.3], [0.0, 0.0, 0.0], [0.0, 0.0, -1.0], [np.nan, 0.0, 2.0]])
+    np.testing.assert_array_equal(in_field_of_view(pts, calib), [True, False, False, False])  # NaN: that point only
