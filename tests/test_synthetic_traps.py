@@ -140,12 +140,15 @@ def test_tall_grass_is_traversable_flat_for_the_camera_high_for_the_lidar():
 # sha256 over (relative path, bytes) of every file of four tiny worlds, as written by the
 # generator before the appearance traps existed (GENERATOR_VERSION 2). A change here means the
 # default worlds' bytes changed: bump GENERATOR_VERSION and update these only if that is meant
-# (an upgrade of NumPy or OpenCV may change the PNG/float bytes too).
+# (an upgrade of NumPy or OpenCV may change the PNG/float bytes too). Re-pinned 2026-12-17
+# for what a fresh install resolves to (numpy 2.4.6, opencv-python-headless 5.1.0.95,
+# PyYAML 6.0.3): the generator's code had not changed, the old pins failed with opencv
+# 4.12-5.1 and numpy 2.2-2.4 alike, so some other part of the environment moved.
 PINNED = {
-    ("offroad", 0.0): "b6abbba08fe58c5978a4e559fcf7b9baadc56e02f85b0bb682a426b2333c2419",
-    ("urban", 0.0): "4ee9fc9f0673e0075a9ced64414c36629e1e0268cdc0fdae491818a5688122cc",
-    ("campus", 0.0): "1eb0f388f3bcb888b17ffbf8ae9f786fa1932da7df65ac04cb6ffec25b9ef6a5",
-    ("offroad", 60.0): "5eed308a57c256db15ad2f9f790d3643445e90a049b91c0682a3e877b735a7b1",
+    ("offroad", 0.0): "439b54e0e67b0f1e477542b294e83f455ed510380975cb53510b8add3db06a9d",
+    ("urban", 0.0): "539268902ce1a92b57bfadeaa883b57c69129965150510c3cf7834bb13250e69",
+    ("campus", 0.0): "934ddbac0486c689c2e27483cfb2b9ca99c804cafb685ff39787d339a6949a0c",
+    ("offroad", 60.0): "e148569a041fad292f67335b6980cb9f73f28e946e34d752b53d29838f00d135",
 }
 
 

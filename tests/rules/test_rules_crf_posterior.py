@@ -21,3 +21,15 @@ def test_a_float64_posterior_comes_back_float32(fake_pydensecrf, monkeypatch):  
     q = dense_crf(np.zeros((3, 5, 3), np.uint8), np.full((3, 5), 0.5), backend="pydensecrf")
     assert q.dtype == np.float32 and q.shape == (3, 5)
     np.testing.assert_allclose(q, np.linspace(0, 1, 15).reshape(3, 5), rtol=1e-6)
+
+
+def test_the_default_backend_is_auto(fake_pydensecrf, monkeypatch):  # noqa: F811
+    """Without ``backend`` the CRF takes pydensecrf where it imports, else the torch one."""
+    import sys
+
+    image, prob = np.zeros((3, 5, 3), np.uint8), np.full((3, 5), 0.8, np.float32)
+    dense_crf(image, prob)
+    assert len(fake_pydensecrf) == 1
+    monkeypatch.setitem(sys.modules, "pydensecrf.densecrf", None)
+    q = dense_crf(image, prob)
+    assert len(fake_pydensecrf) == 1 and (q > 0.5).all()
