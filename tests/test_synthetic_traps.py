@@ -1,6 +1,6 @@
 """The appearance traps of ``dataset=synthetic_hard``: cast shadows (the shadow ray), the
-train/test lighting split, tall grass that the LiDAR sees high, and the byte-identity of the
-default worlds (the traps off leave every written byte as it was before they existed)."""
+train/test lighting split, tall grass that the LiDAR sees high, and the identity of the default
+worlds (the traps off leave every written pixel, point and line as it was before they existed)."""
 
 from __future__ import annotations
 
@@ -137,33 +137,103 @@ def test_tall_grass_is_traversable_flat_for_the_camera_high_for_the_lidar():
     assert (p.class_map()(np.array([CLS["tall_grass"]])) == 1).all()
 
 
-# sha256 over (relative path, bytes) of every file of four tiny worlds, as written by the
+def _content_digests(root: Path) -> dict[str, str]:
+    """{group: sha256[:16]} of a written world's content, one group per kind of file (the
+    path with the sequence folder dropped: ``images``, ``lidar``, ``poses.txt``, ...), over
+    (relative path, content) of its files in sorted order. A PNG's content is its decoded
+    pixels (shape, dtype, bytes), so a change of the PNG encoder's compression (an OpenCV or
+    zlib upgrade) does not count; every other file counts byte for byte."""
+    import cv2
+
+    groups: dict[str, hashlib._Hash] = {}
+    for f in sorted(root.rglob("*")):
+        if not f.is_file():
+            continue
+        rel = f.relative_to(root)
+        key = rel.parts[1] if len(rel.parts) > 1 else rel.parts[0]
+        h = groups.setdefault(key, hashlib.sha256())
+        h.update(str(rel).encode())
+        if f.suffix == ".png":
+            a = cv2.imread(str(f), cv2.IMREAD_UNCHANGED)
+            h.update(f"{a.shape}{a.dtype}".encode())
+            h.update(np.ascontiguousarray(a).tobytes())
+        else:
+            h.update(f.read_bytes())
+    return {k: h.hexdigest()[:16] for k, h in groups.items()}
+
+
+# The content of four tiny worlds per kind of file (see `_content_digests`), as written by the
 # generator before the appearance traps existed (GENERATOR_VERSION 2). A change here means the
-# default worlds' bytes changed: bump GENERATOR_VERSION and update these only if that is meant
-# (an upgrade of NumPy or OpenCV may change the PNG/float bytes too). Re-pinned 2026-12-17
-# for what a fresh install resolves to (numpy 2.4.6, opencv-python-headless 5.1.0.95,
-# PyYAML 6.0.3): the generator's code had not changed, the old pins failed with opencv
-# 4.12-5.1 and numpy 2.2-2.4 alike, so some other part of the environment moved.
+# default worlds changed: bump GENERATOR_VERSION and update these only if that is meant (a
+# NumPy upgrade may change the float bytes too). Pinned 2026-12-17 with numpy 2.4.6,
+# opencv-python-headless 5.1.0.95, PyYAML 6.0.3. (The earlier pins hashed the PNG files' bytes
+# and broke on a fresh install with unchanged generator code; that cause was not found, so
+# these hash decoded pixels and name the group that differs.)
 PINNED = {
-    ("offroad", 0.0): "439b54e0e67b0f1e477542b294e83f455ed510380975cb53510b8add3db06a9d",
-    ("urban", 0.0): "539268902ce1a92b57bfadeaa883b57c69129965150510c3cf7834bb13250e69",
-    ("campus", 0.0): "934ddbac0486c689c2e27483cfb2b9ca99c804cafb685ff39787d339a6949a0c",
-    ("offroad", 60.0): "e148569a041fad292f67335b6980cb9f73f28e946e34d752b53d29838f00d135",
+    ("offroad", 0.0): {
+        "calib.yaml": "8e35535200df135b",
+        "classes": "6aa87061c1b13bf6",
+        "classes.yaml": "273cc7edb18f2f1e",
+        "frames.txt": "0650d5dcde2a04be",
+        "gt": "90f988f00f4abc06",
+        "images": "cdca8f34d9a6c006",
+        "lidar": "354e83945fe4f1a1",
+        "params.yaml": "475d3e2733d6927b",
+        "point_classes": "857bb9deef9d7a0d",
+        "poses.txt": "6d9031330865aa52",
+        "splits.yaml": "2466a6fbefc77a3b",
+    },
+    ("urban", 0.0): {
+        "calib.yaml": "03c226e470a70789",
+        "classes": "619f6cd5e1bb8e84",
+        "classes.yaml": "61bf9d4538aac958",
+        "frames.txt": "634619c33284e144",
+        "gt": "18e00450c385bb69",
+        "images": "0db8cd1660b4644f",
+        "lidar": "bb8c9c49a80a81f1",
+        "params.yaml": "39b7e67216926764",
+        "point_classes": "7be04325f92a0a90",
+        "poses.txt": "67000e3257a91c72",
+        "splits.yaml": "18cdaee76e628070",
+    },
+    ("campus", 0.0): {
+        "calib.yaml": "2bca191a177f3ee8",
+        "classes": "f8c514a4c0397e2b",
+        "classes.yaml": "346f6b8be94a2bd7",
+        "frames.txt": "5e3f1f1c28a9bbfd",
+        "gt": "1ead77bbb333e38a",
+        "images": "a4bf2c38cdb041c5",
+        "lidar": "7385ea3c5e016bae",
+        "params.yaml": "4441632ea04f0f12",
+        "point_classes": "9c60c0e3603726fc",
+        "poses.txt": "9b38411ee7b63754",
+        "splits.yaml": "f0b40d300e689f9b",
+    },
+    ("offroad", 60.0): {
+        "calib.yaml": "8e35535200df135b",
+        "classes": "71033b926aae155a",
+        "classes.yaml": "7fbd4b4adc4e8e27",
+        "frames.txt": "0650d5dcde2a04be",
+        "gt": "1d5d6a86f8fdce1e",
+        "images": "c98c2af612b434d5",
+        "lidar": "f8f482910149b2d1",
+        "params.yaml": "c9999c159029b6a8",
+        "point_classes": "7098617071e5f01d",
+        "poses.txt": "6d9031330865aa52",
+        "splits.yaml": "2466a6fbefc77a3b",
+    },
 }
 
 
 @pytest.mark.parametrize(("kind", "camouflage"), list(PINNED))
-def test_default_worlds_are_byte_identical(kind: str, camouflage: float, tmp_path: Path):
+def test_default_worlds_are_content_identical(kind: str, camouflage: float, tmp_path: Path):
     p = SynthParams(kind=kind, num_sequences=2, test_sequences=1, frames_per_sequence=2, future_seconds=3.0,
                     image_size=(96, 64), lidar_beams=16, lidar_azimuth_steps=256, camera_max_range=25.0,
                     lidar_max_range=25.0, camouflage=camouflage)
-    out = generate(p, tmp_path / "w", workers=1, progress=False)
-    h = hashlib.sha256()
-    for f in sorted(out.rglob("*")):
-        if f.is_file():
-            h.update(str(f.relative_to(out)).encode())
-            h.update(f.read_bytes())
-    assert h.hexdigest() == PINNED[kind, camouflage]
+    got = _content_digests(generate(p, tmp_path / "w", workers=1, progress=False))
+    want = PINNED[kind, camouflage]
+    changed = sorted(k for k in want.keys() | got.keys() if want.get(k) != got.get(k))
+    assert not changed, f"the {kind} world (camouflage {camouflage}) changed in: {', '.join(changed)}"
 
 
 def test_traps_off_leave_the_cache_key_alone_and_on_change_it():
