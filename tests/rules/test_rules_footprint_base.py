@@ -1,0 +1,41 @@
+"""The image footprint of a LiDAR mounted pitched and off the base's origin
+(``calib.T_base_lidar``): the discs sit on the ground under the base origin, wherever the
+LiDAR is and whatever ``h`` says (``h`` is unused then). Checked against the same physical
+rig described without ``T_base_lidar``: a level virtual LiDAR 1 m above the base origin,
+with the camera's extrinsic re-expressed in it."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def _pitched(deg: float, t: tuple[float, float, float]) -> np.ndarray:
+    th = np.deg2rad(deg)
+    T = np.eye(4)
+    T[:3, :3] = [[np.cos(th), 0, np.sin(th)], [0, 1, 0], [-np.sin(th), 0, np.cos(th)]]  # nose down
+    T[:3, 3] = t
+    return T
+
+
+def test_image_footprint_sits_under_the_base_origin_with_a_pitched_offset_lidar():
+    from tests.conftest import forward_calib_dict
+    from trav.data import Calib
+    from trav.geometry.footprint import footprint_image_mask
+    from trav.geometry.transforms import invert_se3
+
+    d = forward_calib_dict(320, 240, 200.0)
+    K, C = np.array(d["K"]), np.array(d["T_cam_lidar"])  # camera along the LiDAR's x
+    T_bl = _pitched(20.0, (0.4, 0.0, 1.0))  # LiDAR 0.4 m ahead of the base origin, 1 m up
+    base = np.tile(np.eye(4), (12, 1, 1))
+    base[:, 0, 3] = 0.3 * np.arange(12)  # the base drives 3.3 m along +x
+
+    rig = Calib(K, C, (320, 240), T_base_lidar=T_bl)
+    got = footprint_image_mask(T_bl, base @ T_bl, rig, h=3.0, r=0.4)  # h: deliberately wrong
+
+    up = np.eye(4)
+    up[2, 3] = 1.0  # the level virtual LiDAR, 1 m above the base origin
+    level = Calib(K, C @ invert_se3(T_bl) @ up, (320, 240))
+    want = footprint_image_mask(up, base @ up, level, h=1.0, r=0.4)
+
+    assert want.sum() > 3000
+    np.testing.assert_array_equal(got, want)
