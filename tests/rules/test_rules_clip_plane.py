@@ -56,3 +56,12 @@ def test_integer_vertices_come_back_as_float64():
     cut = clip_polygon_plane(sq, [0, 0, 1], 2)
     assert cut.dtype == np.float64
     np.testing.assert_allclose(cut, [[2, 0, 2], [2, 0, 3], [0, 0, 3], [0, 0, 2]], atol=1e-12)
+
+
+def test_clip_polygon_fov_keeps_a_triangle_inside_the_cone():
+    from trav.geometry.footprint import clip_polygon_fov
+
+    tri = np.array([[0.0, 0.0, 2.0], [0.5, 0.0, 2.0], [0.0, 0.5, 2.0]])  # radius <= 0.25 < 0.8
+    np.testing.assert_array_equal(clip_polygon_fov(tri, 0.8), tri)
+    cut = clip_polygon_fov(tri + [1.3, 0.0, 0.0], 0.8)  # x from 1.3 to 1.8 at z = 2: partly out
+    assert 3 <= len(cut) and np.hypot(cut[:, 0], cut[:, 1]).max() <= 0.8 * 2.0 + 1e-9

@@ -67,3 +67,21 @@ def test_points_at_depth_zero_raise_no_warning():
         warnings.simplefilter("error")
         got = in_field_of_view(pts, _calib())
     np.testing.assert_array_equal(got, [False, False, True])
+
+
+def test_an_equidistant_lens_folds_where_theta_times_its_polynomial_does():
+    """theta_d = theta (1 - 0.3 theta^2) stops increasing at theta = 1 / sqrt(0.9) (60.4 deg):
+    the fold is tan of that, 1.74, not the pinhole model's r = 1 / sqrt(0.9) = 1.054 for the
+    same coefficient; the ideal equidistant lens (no coefficients) does not fold."""
+    from trav.geometry.projection import fov_radius
+
+    K = np.array([[300.0, 0.0, 320.0], [0.0, 300.0, 240.0], [0.0, 0.0, 1.0]])
+
+    def fisheye(dist):
+        return Calib(K=K, T_cam_lidar=np.eye(4), image_size=(640, 480), dist=dist,
+                     distortion_model="equidistant")
+
+    R = fov_radius(fisheye(np.array([-0.3, 0.0, 0.0, 0.0])))
+    assert R == pytest.approx(np.tan(1 / np.sqrt(0.9)), rel=2e-3)
+    assert fov_radius(fisheye(None)) == np.inf
+    assert fov_radius(fisheye(np.zeros(4))) == np.inf
