@@ -7,6 +7,7 @@ with the camera's extrinsic re-expressed in it."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 
 def _pitched(deg: float, t: tuple[float, float, float]) -> np.ndarray:
@@ -39,3 +40,23 @@ def test_image_footprint_sits_under_the_base_origin_with_a_pitched_offset_lidar(
 
     assert want.sum() > 3000
     np.testing.assert_array_equal(got, want)
+
+
+def test_bev_footprint_sits_under_the_base_origin_with_a_pitched_offset_lidar():
+    """The BEV twin of the test above: the grid is in the base frame with ``T_base_lidar``,
+    in the LiDAR frame without; the level virtual LiDAR's xy are the base frame's."""
+    from trav.geometry.footprint import BevGrid, footprint_bev_mask
+
+    T_bl = _pitched(20.0, (0.4, 0.0, 1.0))
+    base = np.tile(np.eye(4), (12, 1, 1))
+    base[:, 0, 3] = 0.3 * np.arange(12)
+    grid = BevGrid((-2.0, 6.0), (-2.0, 2.0), resolution=0.05)
+    got = footprint_bev_mask(T_bl, base @ T_bl, grid, h=3.0, r=0.4, T_base_lidar=T_bl)
+    up = np.eye(4)
+    up[2, 3] = 1.0
+    want = footprint_bev_mask(up, base @ up, grid, h=1.0, r=0.4)
+    assert want.sum() > 1000
+    np.testing.assert_array_equal(got, want)
+    rows = np.flatnonzero(want.any(axis=1))  # the strip x in [-0.4, 3.3 + 0.4] of the base frame
+    x0, x1 = grid.x_range[0] + rows.min() * 0.05, grid.x_range[0] + (rows.max() + 1) * 0.05
+    assert x0 == pytest.approx(-0.4, abs=0.06) and x1 == pytest.approx(3.7, abs=0.06)
