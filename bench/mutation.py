@@ -7,6 +7,7 @@ Run from the repository root (slow: not part of CI; on a shared machine prefix
     python bench/mutation.py --module trav/metrics.py --module trav/losses/refined.py
     python bench/mutation.py --report                # survivors per module of the last runs only
     python bench/mutation.py --recheck --module trav/metrics.py   # after adding tests: rerun its survivors
+    python bench/mutation.py --new-only --module trav/metrics.py  # ... but not those listed as equivalent
     python bench/mutation.py --planted               # the hand-planted bugs of issue 14 (minutes)
     python bench/mutation.py --planted --baseline    # ... against the suite before issue 14's tests
 
@@ -142,20 +143,26 @@ SURVIVED_CODES = (0, 5, 33)
 
 
 def run_mutmut(modules: list[str], max_children: int, together: bool = False,
-               recheck: bool = False) -> None:
+               recheck: bool = False, new_only: bool = False) -> None:
     """``mutmut run`` per module (or, with ``together``, one run over all of them: one clean
     test run instead of one per module).
 
     mutmut reruns every mutant it is *named*, checked or not, so a module already in
     mutants/ is given by the names of its unchecked mutants (plus, with ``recheck``, of its
-    survivors: after adding tests); a module not run before by its name glob. Results are
-    kept in mutants/: an interrupted run goes on where it stopped."""
+    survivors: after adding tests; with ``new_only``, only the survivors not listed as
+    equivalent in docs/mutation.md, the quick way to see whether new tests kill their targets);
+    a module not run before by its name glob. Results are kept in mutants/: an interrupted run
+    goes on where it stopped. (mutmut itself resets a function's survivors to "not checked"
+    when a new test file reaches it; a later plain run checks those.)"""
+    equivalent = equivalent_mutants() if new_only else {}
+
     def names(mod: str) -> list[str]:
         data = _meta(mod)
         if data is None:
             return [f"{mod}.*"]
         want = (None, *SURVIVED_CODES) if recheck else (None,)
-        return [k for k, code in data["exit_code_by_key"].items() if code in want]
+        return [k for k, code in data["exit_code_by_key"].items()
+                if code in want and not (code is not None and k in equivalent)]
 
     groups = [modules] if together else [[m] for m in modules]
     for group in groups:
@@ -229,6 +236,8 @@ def main() -> int:
     ap.add_argument("--max-children", type=int, default=1, help="mutmut's parallel workers")
     ap.add_argument("--recheck", action="store_true",
                     help="check the chosen modules' survivors again (after adding tests)")
+    ap.add_argument("--new-only", action="store_true",
+                    help="like --recheck, but leave out the survivors listed as equivalent")
     ap.add_argument("--together", action="store_true",
                     help="one mutmut run over all the chosen modules (saves a clean run per module)")
     args = ap.parse_args()
@@ -243,7 +252,8 @@ def main() -> int:
                              f"pyproject.toml; choose from {', '.join(modules)}")
         modules = wanted
     if not args.report:
-        run_mutmut(modules, args.max_children, args.together, args.recheck)
+        run_mutmut(modules, args.max_children, args.together, args.recheck or args.new_only,
+                   args.new_only)
     print_report(modules)
     return 0
 

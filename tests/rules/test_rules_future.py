@@ -84,3 +84,14 @@ def test_footprint_quads_of_a_bending_drive_by_hand():
     np.testing.assert_allclose(q1, [c[0] + p1, c[1] + p1, c[1] - p1, c[0] - p1], atol=1e-12)
     p2 = np.array([0.0, 0.5, 0.0])
     np.testing.assert_allclose(q2, [c[1] + p2, c[2] + p2, c[2] - p2, c[1] - p2], atol=1e-12)
+
+
+def test_footprint_centres_are_float64_from_float32_poses():
+    from trav.geometry.footprint import footprint_centres
+
+    P = np.tile(np.eye(4, dtype=np.float32), (2, 1, 1))
+    P[1, :3, 3] = [1.1, 2.2, 3.3]
+    c = footprint_centres(P, 1.3)
+    assert c.dtype == np.float64
+    np.testing.assert_allclose(c, [[0.0, 0.0, -1.3], [np.float32(1.1), np.float32(2.2), float(np.float32(3.3)) - 1.3]],
+                               rtol=0, atol=1e-12)
