@@ -35,3 +35,14 @@ def test_float32_poses_invert_to_float64():
     inv = invert_se3(T)
     assert inv.dtype == np.float64
     np.testing.assert_allclose(inv @ T.astype(np.float64), np.eye(4), atol=1e-6)
+
+
+def test_transform_points_names_the_shapes_it_takes():
+    import pytest
+
+    from trav.geometry.transforms import transform_points
+
+    for bad in (np.zeros((4, 2)), np.zeros(6), np.zeros((2, 3, 3))):
+        with pytest.raises(ValueError, match=r"^points must be \(N, 3\+\), got shape"):
+            transform_points(np.eye(4), bad)
+    np.testing.assert_array_equal(transform_points(np.eye(4), np.ones((2, 4))), np.ones((2, 3)))
