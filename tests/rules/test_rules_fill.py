@@ -1,7 +1,8 @@
 """The polygon fill under every footprint mask (``_fill``): a triangle is filled, a polygon
 with a NaN or infinite vertex or fewer than 3 vertices is left out without stopping the
 others, and vertices a billion pixels off the image (a footprint point just in front of the
-near plane projects there) are clipped first, so the fixed-point coordinates never wrap."""
+near plane projects there) are clipped first, on both sides, so the fixed-point coordinates
+never leave int32."""
 
 from __future__ import annotations
 
@@ -32,6 +33,11 @@ def test_a_triangle_is_filled_and_bad_polygons_are_skipped_not_fatal():
 
 
 def test_vertices_far_off_the_image_are_clipped_before_fixed_point():
+    """Unclipped, 1e9 px is 1.6e10 in fixed point: out of int32, which NumPy's cast warns of
+    (and turns into whatever the platform gives)."""
+    import warnings
+
+    warnings.simplefilter("error")  # inside pytest's per-test warnings context
     # a quarter-plane corner at (10, 5) reaching 1e9 px right and down: the image's lower right
     far = _canvas()
     _fill(far, [np.array([[10.0, 5.0], [1e9, 5.0], [1e9, 1e9], [10.0, 1e9]])])
