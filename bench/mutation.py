@@ -28,6 +28,7 @@ for it, and prints whether they caught it.
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import os
 import shutil
 import subprocess
@@ -243,6 +244,9 @@ def main() -> int:
     args = ap.parse_args()
     if args.planted:
         return run_planted(args.baseline, tuple(args.skip), args.only)
+    if importlib.util.find_spec("mutmut") is None:
+        raise SystemExit("bench/mutation.py: mutmut is not installed; install the mutation "
+                         "check's extra: pip install -e '.[mutation]' (--planted needs only pytest)")
     modules = configured_modules()
     if args.module:
         wanted = [m.removesuffix(".py").replace("/", ".") for m in args.module]
