@@ -10,12 +10,19 @@ import numpy as np
 import pytest
 
 
-def _pitched(deg: float, t: tuple[float, float, float]) -> np.ndarray:
-    th = np.deg2rad(deg)
-    T = np.eye(4)
-    T[:3, :3] = [[np.cos(th), 0, np.sin(th)], [0, 1, 0], [-np.sin(th), 0, np.cos(th)]]  # nose down
-    T[:3, 3] = t
-    return T
+def _rig() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(T_base_lidar, T_world_base (12, 4, 4), T_base_level)``: the LiDAR 0.4 m ahead of the
+    base origin, 1 m up, pitched 20 degrees nose down; the base driving 3.3 m along +x in
+    0.3 m steps; the level virtual LiDAR 1 m above the base origin."""
+    th = np.deg2rad(20.0)
+    T_bl = np.eye(4)
+    T_bl[:3, :3] = [[np.cos(th), 0, np.sin(th)], [0, 1, 0], [-np.sin(th), 0, np.cos(th)]]
+    T_bl[:3, 3] = (0.4, 0.0, 1.0)
+    base = np.tile(np.eye(4), (12, 1, 1))
+    base[:, 0, 3] = 0.3 * np.arange(12)
+    up = np.eye(4)
+    up[2, 3] = 1.0
+    return T_bl, base, up
 
 
 def test_image_footprint_sits_under_the_base_origin_with_a_pitched_offset_lidar():
@@ -26,15 +33,11 @@ def test_image_footprint_sits_under_the_base_origin_with_a_pitched_offset_lidar(
 
     d = forward_calib_dict(320, 240, 200.0)
     K, C = np.array(d["K"]), np.array(d["T_cam_lidar"])  # camera along the LiDAR's x
-    T_bl = _pitched(20.0, (0.4, 0.0, 1.0))  # LiDAR 0.4 m ahead of the base origin, 1 m up
-    base = np.tile(np.eye(4), (12, 1, 1))
-    base[:, 0, 3] = 0.3 * np.arange(12)  # the base drives 3.3 m along +x
+    T_bl, base, up = _rig()
 
     rig = Calib(K, C, (320, 240), T_base_lidar=T_bl)
     got = footprint_image_mask(T_bl, base @ T_bl, rig, h=3.0, r=0.4)  # h: deliberately wrong
 
-    up = np.eye(4)
-    up[2, 3] = 1.0  # the level virtual LiDAR, 1 m above the base origin
     level = Calib(K, C @ invert_se3(T_bl) @ up, (320, 240))
     want = footprint_image_mask(up, base @ up, level, h=1.0, r=0.4)
 
@@ -47,13 +50,9 @@ def test_bev_footprint_sits_under_the_base_origin_with_a_pitched_offset_lidar():
     in the LiDAR frame without; the level virtual LiDAR's xy are the base frame's."""
     from trav.geometry.footprint import BevGrid, footprint_bev_mask
 
-    T_bl = _pitched(20.0, (0.4, 0.0, 1.0))
-    base = np.tile(np.eye(4), (12, 1, 1))
-    base[:, 0, 3] = 0.3 * np.arange(12)
+    T_bl, base, up = _rig()
     grid = BevGrid((-2.0, 6.0), (-2.0, 2.0), resolution=0.05)
     got = footprint_bev_mask(T_bl, base @ T_bl, grid, h=3.0, r=0.4, T_base_lidar=T_bl)
-    up = np.eye(4)
-    up[2, 3] = 1.0
     want = footprint_bev_mask(up, base @ up, grid, h=1.0, r=0.4)
     assert want.sum() > 1000
     np.testing.assert_array_equal(got, want)
