@@ -64,7 +64,7 @@ def _seq(root):
 def test_truncated_bin(folder_drive: Path):
     p = folder_drive / "s0" / "lidar" / "0001.bin"
     p.write_bytes(p.read_bytes()[:-3])
-    with pytest.raises(DataError, match=r"0001\.bin.*not a multiple of 16"):
+    with pytest.raises(DataError, match=r"0001\.bin.*not a whole number of 16-byte records.*truncated"):
         _seq(folder_drive)[1]
 
 

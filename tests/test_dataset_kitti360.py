@@ -209,7 +209,7 @@ def test_truncated_scan_names_the_file(root: Path):
     p = root / "data_3d_raw" / DRIVE / "velodyne_points" / "data" / "0000000002.bin"
     p.write_bytes(p.read_bytes()[:-3])
     seq = Kitti360Dataset(root=str(root)).load_sequence(DRIVE)
-    with pytest.raises(DataError, match=r"0000000002\.bin.*not a multiple of 16"):
+    with pytest.raises(DataError, match=r"0000000002\.bin.*not a whole number of 16-byte records.*truncated"):
         seq[2]
 
 

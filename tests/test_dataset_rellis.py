@@ -226,7 +226,7 @@ def test_truncated_scan_names_the_file(drive: Path):
     p.write_bytes(p.read_bytes()[:-5])
     seq = RellisDataset(root=str(drive)).load_sequence("00000")
     seq[0]
-    with pytest.raises(DataError, match=r"000002\.bin.*not a multiple of 16"):
+    with pytest.raises(DataError, match=r"000002\.bin.*not a whole number of 16-byte records.*truncated"):
         seq[1]
 
 

@@ -15,6 +15,9 @@ import numpy as np
 
 from trav.errors import DataError  # noqa: F401  (re-exported: readers raise it)
 
+#: the columns of a scan file unless its calibration says otherwise (``lidar_fields``)
+DEFAULT_LIDAR_FIELDS = ("x", "y", "z", "intensity")
+
 
 def returns_mask(records: np.ndarray) -> np.ndarray:
     """The no-return rule every adapter and the bag importer share: which records of a raw scan
@@ -50,30 +53,100 @@ def drop_no_returns(records: np.ndarray, path: str | Path, *, allow_empty: bool 
     return np.ascontiguousarray(pts), keep
 
 
-def read_scan(path: str | Path, *, allow_empty: bool = False) -> np.ndarray:
+def read_scan(path: str | Path, *, allow_empty: bool = False, fields=DEFAULT_LIDAR_FIELDS) -> np.ndarray:
     """Read a KITTI-style scan: little-endian float32 records ``x, y, z, intensity``.
 
     Returns (N, 4) float32 in the LiDAR frame with the no-returns (NaN/inf or ``x=y=z=0``
     records, :func:`returns_mask`) removed. Raises :class:`DataError` for a missing file, a
-    size that is not a multiple of 16 bytes, or (unless ``allow_empty``) a scan with no valid
-    point.
+    size that does not fit whole records of ``fields`` (:func:`read_scan_raw`), or (unless
+    ``allow_empty``) a scan with no valid point.
     """
-    return drop_no_returns(read_scan_raw(path), path, allow_empty=allow_empty)[0]
+    return drop_no_returns(read_scan_raw(path, fields), path, allow_empty=allow_empty)[0]
 
 
-def read_scan_raw(path: str | Path) -> np.ndarray:
+def check_lidar_fields(fields, where: str = "lidar_fields") -> tuple[str, ...]:
+    """Validate a scan's column names (one float32 each, in file order; e.g. ``[x, y, z,
+    intensity, ring]``). x, y and z are required; ``intensity`` is optional (0 without it);
+    any other name is a column that is read past. Raises :class:`DataError` naming ``where``."""
+    if isinstance(fields, str) or not hasattr(fields, "__iter__"):
+        raise DataError(f"{where}: expected a list of column names such as [x, y, z, intensity, ring], "
+                        f"got {fields!r}")
+    names = tuple(str(f) for f in fields)
+    missing = [c for c in ("x", "y", "z") if c not in names]
+    if missing:
+        raise DataError(f"{where}: the scan's columns {list(names)} lack {missing}; "
+                        "name the columns of each float32 record in file order")
+    dup = sorted({n for n in names if names.count(n) > 1 and n in DEFAULT_LIDAR_FIELDS})
+    if dup:
+        raise DataError(f"{where}: column {dup[0]!r} is named twice in {list(names)}")
+    return names
+
+
+def _columns_it_reads_as(flat: np.ndarray) -> int | None:
+    """Heuristic for a scan of more columns read as 4 (its size fits both strides).
+
+    A driver writes a scan in beam or firing order, so consecutive records are near each other
+    in space; read with the wrong stride, every record mixes parts of two points and a ring or
+    time column, and consecutive "points" jump. Returns the column count (5 to 9) whose reading
+    is far smoother than the 4-column one (median step between consecutive x, y, z at most a
+    fifth), else None. Looks at the first 10,080 values only (a few ms)."""
+    head = flat[:10080]  # divisible by 4 .. 9: whole records of every candidate
+
+    def roughness(cols: int) -> float:
+        xyz = head[: len(head) // cols * cols].reshape(-1, cols)[:, :3].astype(np.float64)
+        ok = np.isfinite(xyz).all(axis=1) & np.any(xyz != 0, axis=1)
+        xyz = xyz[ok]
+        if len(xyz) < 50:
+            return np.inf
+        return float(np.median(np.linalg.norm(np.diff(xyz, axis=0), axis=1)))
+
+    if len(flat) < 4 * 200:
+        return None
+    four = roughness(4)
+    for cols in range(5, 10):
+        if len(flat) % cols == 0 and roughness(cols) * 5 < four:
+            return cols
+    return None
+
+
+def read_scan_raw(path: str | Path, fields=DEFAULT_LIDAR_FIELDS) -> np.ndarray:
     """Like :func:`read_scan` but keeps every record (no-returns included), for per-point
-    labels that index the file's records one to one. Returns (N, 4) float32."""
+    labels that index the file's records one to one.
+
+    ``fields``: the names of the file's float32 columns in order (``calib.yaml``'s
+    ``lidar_fields``, default x, y, z, intensity). Returns (N, 4) float32 x, y, z, intensity
+    (0 where the file has no intensity column). Raises :class:`DataError` naming the file and
+    the columns when its size does not fit whole records, and when a file read with the default
+    four columns reads far more consistently with 5 to 9 (x, y, z, intensity, ring...: set
+    lidar_fields)."""
     path = Path(path)
+    names = check_lidar_fields(fields)
     if not path.is_file():
         raise DataError(f"{path}: LiDAR scan not found")
     size = path.stat().st_size
-    if size % 16:
+    rec = 4 * len(names)
+    if size % rec:
         raise DataError(
-            f"{path}: size {size} bytes is not a multiple of 16 (x,y,z,intensity float32); "
-            "the file is truncated or not a KITTI-style .bin"
+            f"{path}: size {size} bytes is not a whole number of {rec}-byte records "
+            f"({', '.join(names)}: float32 each); the file is truncated, or its columns are other "
+            "than these: set lidar_fields in the sequence's calib.yaml (e.g. [x, y, z, intensity, ring])"
         )
-    return np.fromfile(path, dtype="<f4").reshape(-1, 4)
+    flat = np.fromfile(path, dtype="<f4")
+    if names == DEFAULT_LIDAR_FIELDS:
+        cols = _columns_it_reads_as(flat)
+        if cols is not None:
+            raise DataError(
+                f"{path}: the file reads as {cols} float32 columns per point, not 4 (x, y, z, "
+                "intensity): set lidar_fields in the sequence's calib.yaml to its columns in order, "
+                "e.g. [x, y, z, intensity, ring]"
+            )
+        return flat.reshape(-1, 4)
+    table = flat.reshape(-1, len(names))
+    out = np.zeros((len(table), 4), np.float32)
+    for j, c in enumerate(DEFAULT_LIDAR_FIELDS):
+        if c in names:
+            out[:, j] = table[:, names.index(c)]
+    return out
 
 
 def write_scan(path: str | Path, points: np.ndarray) -> None:
@@ -132,6 +205,20 @@ def read_mask(path: str | Path) -> np.ndarray:
     return m.astype(np.int32)
 
 
+def read_probability_png(path: str | Path) -> np.ndarray:
+    """Read a ``predict``-stage PNG (uint8, round(probability x 255), one channel) as (H, W)
+    float32 probability in [0, 1]. Any other PNG (16-bit, colour) is a :class:`DataError`:
+    dividing a 16-bit image by 255 would give "probabilities" up to 257."""
+    path = Path(path)
+    m = _decode(path, cv2.IMREAD_UNCHANGED, "prediction PNG")
+    if m.dtype != np.uint8 or m.ndim != 2:
+        kind = f"{m.shape[2]}-channel" if m.ndim == 3 else "single-channel"
+        raise DataError(f"{path}: prediction PNG is {kind} {m.dtype}; expected single-channel 8-bit "
+                        "(probability x 255, as stages=[predict] writes it): rerun stages=[predict] "
+                        "or convert it")
+    return m.astype(np.float32) / 255.0
+
+
 def check_label_size(label: np.ndarray, image: np.ndarray, path: str | Path) -> np.ndarray:
     """``label`` (H, W) returned unchanged when it has ``image``'s (H, W, 3) size; otherwise a
     :class:`DataError` naming ``path`` (a label image is never resized to fit)."""
@@ -142,12 +229,16 @@ def check_label_size(label: np.ndarray, image: np.ndarray, path: str | Path) -> 
 
 
 def write_png(path: str | Path, array: np.ndarray, *, rgb: bool = False) -> None:
-    """Write a uint8/uint16 array as PNG atomically; ``rgb=True`` for (H, W, 3) RGB input."""
+    """Write a uint8/uint16 array as PNG atomically; ``rgb=True`` for (H, W, 3) RGB input.
+    Raises :class:`DataError` naming ``path`` when the file cannot be written."""
     arr = cv2.cvtColor(array, cv2.COLOR_RGB2BGR) if rgb else array
     ok, buf = cv2.imencode(".png", arr)
     if not ok:
         raise DataError(f"{path}: could not encode PNG")
-    atomic_write_bytes(path, buf.tobytes())
+    try:
+        atomic_write_bytes(path, buf.tobytes())
+    except OSError as e:  # disk full, read-only, a folder in the way: one line, not a silent loss
+        raise DataError(f"{path}: cannot write PNG ({e.strerror or e}); free space or clear the path") from None
 
 
 def read_point_labels(path: str | Path, n_points: int | None = None) -> np.ndarray:

@@ -14,8 +14,10 @@ from trav.datasets.base import Dataset
 from trav.datasets.classes import ClassMap
 from trav.errors import DataNotFoundError
 from trav.io import (
+    DEFAULT_LIDAR_FIELDS,
     DataError,
     check_label_size,
+    check_lidar_fields,
     drop_no_returns,
     read_image,
     read_mask,
@@ -44,7 +46,11 @@ def read_yaml(path: Path, what: str) -> dict:
 def read_calib_yaml(path: Path) -> Calib:
     """Parse a folder-format ``calib.yaml`` (keys K, T_cam_lidar, image_size; optional dist,
     distortion_model, lidar_height, T_base_lidar: docs/folder-format.md)."""
-    data = read_yaml(path, "calibration file")
+    return calib_from_dict(read_yaml(path, "calibration file"), path)
+
+
+def calib_from_dict(data: dict, path: Path) -> Calib:
+    """:class:`Calib` from a parsed ``calib.yaml`` mapping (``path`` names it in errors)."""
     missing = [k for k in ("K", "T_cam_lidar", "image_size") if k not in data]
     if missing:
         raise DataError(f"{path}: calibration misses keys {missing}")
@@ -61,6 +67,14 @@ def read_calib_yaml(path: Path) -> Calib:
         )
     except (ValueError, TypeError) as e:
         raise DataError(f"{path}: malformed calibration: {e}") from None
+
+
+def lidar_fields_from_dict(data: dict, path: Path) -> tuple[str, ...]:
+    """The scan files' float32 columns in order: ``calib.yaml``'s ``lidar_fields`` (e.g.
+    ``[x, y, z, intensity, ring]``), default x, y, z, intensity."""
+    if data.get("lidar_fields") is None:
+        return DEFAULT_LIDAR_FIELDS
+    return check_lidar_fields(data["lidar_fields"], f"{path}: lidar_fields")
 
 
 def write_calib_yaml(path: Path, calib: Calib) -> None:
@@ -101,13 +115,18 @@ def read_ego_mask(path: Path, image_size: tuple[int, int]) -> np.ndarray:
 
 def read_table(path: Path, what: str) -> list[list[str]]:
     """Whitespace-separated rows of a text file, comments (#) and blank lines dropped."""
+    return [row for _, row in read_numbered_table(path, what)]
+
+
+def read_numbered_table(path: Path, what: str) -> list[tuple[int, list[str]]]:
+    """Like :func:`read_table`, each row with its 1-based line number in the file."""
     if not path.is_file():
         raise DataError(f"{path}: {what} not found")
     rows = []
-    for line in path.read_text().splitlines():
+    for n, line in enumerate(path.read_text().splitlines(), start=1):
         line = line.split("#", 1)[0].strip()
         if line:
-            rows.append(line.split())
+            rows.append((n, line.split()))
     return rows
 
 
@@ -164,6 +183,21 @@ def _read_poses(path: Path, timestamps: np.ndarray) -> Trajectory:
     )
 
 
+def frame_images(images_dir: Path) -> dict[str, Path]:
+    """``images/`` as frame id (file stem) -> path, for PNG and JPEG files. Two files of one
+    frame id (``000001.png`` beside ``000001.jpg``) are a :class:`DataError` naming both, not
+    a pick by directory order."""
+    found: dict[str, Path] = {}
+    for p in sorted(images_dir.glob("*")):
+        if p.suffix.lower() not in IMAGE_EXTS:
+            continue
+        if p.stem in found:
+            raise DataError(f"{images_dir}: frame {p.stem} has two images, {found[p.stem].name} and "
+                            f"{p.name}; keep one (trav cannot tell which is the frame)")
+        found[p.stem] = p
+    return found
+
+
 @DATASETS.register("folder")
 class FolderDataset(Dataset):
     """A dataset in trav's ``folder`` format (``docs/folder-format.md``).
@@ -215,28 +249,37 @@ class FolderDataset(Dataset):
 
     def load_sequence(self, name: str) -> Sequence:
         seq_dir = Path(self.root) / name
-        calib = read_calib_yaml(seq_dir / "calib.yaml")
-        rows = read_table(seq_dir / "frames.txt", "frame list")
-        if not rows:
-            raise DataError(f"{seq_dir / 'frames.txt'}: no frames listed")
+        calib_path = seq_dir / "calib.yaml"
+        calib_data = read_yaml(calib_path, "calibration file")
+        calib = calib_from_dict(calib_data, calib_path)
+        fields = lidar_fields_from_dict(calib_data, calib_path)
+        frames_path = seq_dir / "frames.txt"
+        numbered = read_numbered_table(frames_path, "frame list")
+        if not numbered:
+            raise DataError(f"{frames_path}: no frames listed")
+        rows = [r for _, r in numbered]
         try:
             frame_ids = [r[0] for r in rows]
             stamps = np.array([float(r[1]) for r in rows])
         except (IndexError, ValueError):
-            raise DataError(
-                f"{seq_dir / 'frames.txt'}: each line must be '<frame_id> <timestamp_seconds>'"
-            ) from None
+            raise DataError(f"{frames_path}: each line must be '<frame_id> <timestamp_seconds>'") from None
+        first_line: dict[str, int] = {}
+        for (line, _), fid in zip(numbered, frame_ids, strict=True):
+            if fid in first_line:
+                raise DataError(f"{frames_path}: line {line}: frame id {fid} is listed twice (first on "
+                                f"line {first_line[fid]}); each frame id names one image and one scan")
+            first_line[fid] = line
         bad = np.flatnonzero(np.diff(stamps) <= 0)
         if len(bad):
             b = int(bad[0]) + 1
             raise DataError(
-                f"{seq_dir / 'frames.txt'}: timestamps must be strictly increasing; frame {frame_ids[b]} "
+                f"{frames_path}: timestamps must be strictly increasing; frame {frame_ids[b]} "
                 f"at {stamps[b]} s follows frame {frame_ids[b - 1]} at {stamps[b - 1]} s "
                 f"({len(bad)} such frames); fix the clock or drop the duplicate frames"
             )
         poses_path = seq_dir / "poses.txt"
         traj = read_poses(poses_path, stamps, self.max_pose_gap_s) if poses_path.is_file() else None
-        images = {p.stem: p for p in (seq_dir / "images").glob("*") if p.suffix.lower() in IMAGE_EXTS}
+        images = frame_images(seq_dir / "images")
         missing = [f for f in frame_ids if f not in images]
         if missing:
             raise DataError(
@@ -250,13 +293,13 @@ class FolderDataset(Dataset):
         ego_path = seq_dir / "ego_mask.png"
         ego = read_ego_mask(ego_path, calib.image_size) if ego_path.is_file() else None
         seq = Sequence(name, calib, frame_ids, stamps, traj, loader=lambda i: None, meta={}, inputs=inputs)
-        seq.loader = lambda i: self._load_frame(seq, seq_dir, images[frame_ids[i]], i, ego)
+        seq.loader = lambda i: self._load_frame(seq, seq_dir, images[frame_ids[i]], i, ego, fields)
         seq.meta["class_names"] = self.class_names
         seq.meta["ego_mask_share"] = 0.0 if ego is None else float(ego.mean())
         return seq
 
     def _load_frame(self, seq: Sequence, seq_dir: Path, image_path: Path, i: int,
-                    ego: np.ndarray | None = None) -> Frame:
+                    ego: np.ndarray | None = None, fields=DEFAULT_LIDAR_FIELDS) -> Frame:
         fid = seq.frame_ids[i]
         image = read_image(image_path)
         if image.shape[1::-1] != seq.calib.image_size:
@@ -265,7 +308,7 @@ class FolderDataset(Dataset):
                 f"image_size {list(seq.calib.image_size)}"
             )
         scan_path = seq_dir / "lidar" / f"{fid}.bin"
-        raw = read_scan_raw(scan_path)
+        raw = read_scan_raw(scan_path, fields)
         points, keep = drop_no_returns(raw, scan_path)
         point_classes = None
         pc_path = seq_dir / "point_classes" / f"{fid}.label"

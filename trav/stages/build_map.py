@@ -33,6 +33,7 @@ from tqdm import tqdm
 
 from trav.deploy.mapping import LAYERS, TraversabilityMap
 from trav.deploy.prediction import Prediction
+from trav.errors import DataError
 from trav.metrics import LabelMetricsAccumulator
 from trav.stages.context import RunContext
 
@@ -44,14 +45,13 @@ def prediction_from_png(path: Path, frame, threshold: float = 0.5, occlusion: bo
     camera's resolution): per point, the probability at its projected pixel (NaN where the
     point does not project into the image or is hidden, :func:`trav.geometry.project_points`)."""
     from trav.geometry import pixel_lookup, project_points
-    from trav.io import read_mask
+    from trav.io import read_probability_png
 
-    img = read_mask(path)
+    prob = read_probability_png(path)
     W, H = frame.calib.image_size
-    if img.shape != (H, W):
-        raise ValueError(f"{path}: prediction is {img.shape[1]}x{img.shape[0]} but the camera is {W}x{H}; "
-                         "rerun stages=[predict] for this dataset or point map.predictions= at its own predictions")
-    prob = img.astype(np.float32) / 255.0
+    if prob.shape != (H, W):
+        raise DataError(f"{path}: prediction is {prob.shape[1]}x{prob.shape[0]} but the camera is {W}x{H}; "
+                        "rerun stages=[predict] for this dataset or point map.predictions= at its own predictions")
     proj = project_points(frame.points, frame.calib, occlusion=occlusion)
     point_prob = np.full(len(frame.points), np.nan, np.float32)
     point_prob[proj.valid] = pixel_lookup(prob, proj.uv[proj.valid])

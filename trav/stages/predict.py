@@ -30,6 +30,7 @@ import numpy as np
 from tqdm import tqdm
 
 from trav.data import Sequence
+from trav.io import write_png
 from trav.stages.context import RunContext
 
 log = logging.getLogger("trav.predict")
@@ -130,7 +131,8 @@ def run_predict(ctx: RunContext) -> dict[str, float]:
             times.append(time.perf_counter() - t0)
             n_frames += 1
             empty += pred.points_in_view == 0
-            cv2.imwrite(str(d / f"{frame.frame_id}.png"), np.rint(pred.prob * 255).astype(np.uint8))
+            # checked and atomic: a failed write (disk full, a folder in the way) stops the run
+            write_png(d / f"{frame.frame_id}.png", np.rint(pred.prob * 255).astype(np.uint8))
             if frame.index in fig_at:
                 predict_figure(frame.image, pred.prob, thr, ctx.figures_dir / f"predict_{frame.key}.png",
                                f"{seq.name} / {frame.frame_id}")
