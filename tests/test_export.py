@@ -51,7 +51,7 @@ def test_cli_prints_the_difference_and_fails_above_tol(run_dir, tmp_path, capsys
     out = capsys.readouterr().out
     assert "max |exported - eager| = " in out and "inputs ['image', 'lidar'] at 96x64" in out
     assert main([str(ckpt), str(tmp_path / "b.pt"), "--tol", "0"]) == 1
-    assert main([str(tmp_path / "missing.ckpt"), str(tmp_path / "c.pt")]) == 2
+    assert main([str(tmp_path / "missing.ckpt"), str(tmp_path / "c.pt")]) == 1  # one line, trav: error:
     assert "missing.ckpt: checkpoint not found" in capsys.readouterr().err
 
 

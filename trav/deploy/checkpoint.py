@@ -19,14 +19,24 @@ from pathlib import Path
 import torch
 from torch import nn
 
+from trav.errors import TravError
+
 log = logging.getLogger("trav.deploy")
 
 #: top-level checkpoint key the eval stage writes: ``{"threshold", "f1", "split"}``
 EVAL_KEY = "trav_eval"
 
 
-class CheckpointError(ValueError):
+class CheckpointError(TravError, ValueError):
     """A file that is not a loadable trav checkpoint (one line: which file, why, what to do)."""
+
+
+class CheckpointNotFoundError(CheckpointError, FileNotFoundError):
+    """No file at the checkpoint path (the message names the setting that takes the path)."""
+
+
+#: the setting that names the checkpoint, for the hints of the errors (callers pass their own)
+DEFAULT_SOURCE = "predict.checkpoint=PATH"
 
 
 @dataclass
@@ -54,10 +64,13 @@ def _first_line(e: Exception) -> str:
     return (str(e).splitlines() or [""])[0][:160]
 
 
-def _read(path: Path) -> dict:
+def _read(path: Path, source: str = DEFAULT_SOURCE) -> dict:
+    if path.is_dir():
+        raise CheckpointNotFoundError(f"{path}: is a folder, not a checkpoint file; pass a .ckpt file "
+                                      f"(e.g. <run>/checkpoints/last.ckpt) as {source}")
     if not path.is_file():
-        raise FileNotFoundError(f"{path}: checkpoint not found (it is written by stages=[train] to "
-                                "<run>/checkpoints/last.ckpt; pass predict.checkpoint=PATH)")
+        raise CheckpointNotFoundError(f"{path}: checkpoint not found (it is written by stages=[train] to "
+                                      f"<run>/checkpoints/last.ckpt); pass {source}")
     try:
         ckpt = torch.load(str(path), map_location="cpu", weights_only=True)
     except Exception as e:  # pickle errors name objects weights_only refuses
@@ -84,17 +97,32 @@ def _run_image_size(path: Path) -> tuple[int, int] | None:
 
 def stored_threshold(ckpt: dict, path: Path | None) -> float | None:
     """The eval stage's threshold: in the checkpoint, else in its ``<ckpt>.eval.json`` sidecar."""
-    rec = ckpt.get(EVAL_KEY)
-    if rec is None and path is not None and Path(f"{path}.eval.json").is_file():
-        rec = json.loads(Path(f"{path}.eval.json").read_text())
-    return None if rec is None else float(rec["threshold"])
+    rec, where = ckpt.get(EVAL_KEY), f"{path}: its {EVAL_KEY} record"
+    side = None if path is None else Path(f"{path}.eval.json")
+    if rec is None and side is not None and side.is_file():
+        where = f"{side}"
+        try:
+            rec = json.loads(side.read_text())
+        except (ValueError, OSError) as e:
+            raise CheckpointError(f"{side}: unreadable eval sidecar ({_first_line(e)}); delete it and "
+                                  "rerun stages=[eval], or pass the threshold explicitly") from None
+    if rec is None:
+        return None
+    try:
+        thr = float(rec["threshold"])
+    except (KeyError, TypeError, ValueError):
+        raise CheckpointError(f"{where} has no numeric threshold (got {str(rec)[:80]}); rerun "
+                              "stages=[eval] on it, or pass the threshold explicitly") from None
+    if not 0.0 <= thr <= 1.0:
+        raise CheckpointError(f"{where}: threshold {thr} is not a probability in [0, 1]; rerun stages=[eval]")
+    return thr
 
 
-def checkpoint_threshold(path: str | Path) -> float | None:
+def checkpoint_threshold(path: str | Path, *, source: str = DEFAULT_SOURCE) -> float | None:
     """The eval stage's best-F1 threshold stored with the checkpoint at ``path`` (``None`` where
     the eval stage never ran on it), without building the network."""
     path = Path(path)
-    return stored_threshold(_read(path), path)
+    return stored_threshold(_read(path, source), path)
 
 
 def build_network(model_cfg: dict, *, lidar_backend: str | None = None) -> nn.Module:
@@ -112,7 +140,7 @@ def build_network(model_cfg: dict, *, lidar_backend: str | None = None) -> nn.Mo
 
 
 def load_network(path: str | Path, *, image_size: tuple[int, int] | None = None,
-                 lidar_backend: str | None = None) -> LoadedNetwork:
+                 lidar_backend: str | None = None, source: str = DEFAULT_SOURCE) -> LoadedNetwork:
     """Rebuild the network of a trav checkpoint (any registered model).
 
     Args:
@@ -120,13 +148,16 @@ def load_network(path: str | Path, *, image_size: tuple[int, int] | None = None,
         image_size: ``(W, H)`` to use where the checkpoint does not record its training size
             (and no ``config.yaml`` of its run lies beside it).
         lidar_backend: override the LiDAR encoder's ``backend`` (``dense`` for export).
+        source: the setting that names the path, for the errors' hints (``map.checkpoint=PATH``).
 
     Raises:
-        FileNotFoundError: no such file. CheckpointError: another project's file, or a config
-            or weights the code no longer knows.
+        CheckpointNotFoundError (a ``FileNotFoundError``): no such file. CheckpointError: an
+            empty, truncated or text file, another project's file, a config or weights this
+            code does not know, no image size, a malformed eval record. Both are
+            :class:`~trav.errors.TravError` (one line on the command line).
     """
     path = Path(path)
-    ckpt = _read(path)
+    ckpt = _read(path, source)
     hp = ckpt["hyper_parameters"]
     model_cfg = dict(hp["model_cfg"])
     name = model_cfg.get("name")

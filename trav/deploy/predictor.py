@@ -74,16 +74,21 @@ class Predictor:
     def from_checkpoint(cls, path: str | Path, device: str | torch.device = "auto",
                         precision: str = "32", *, threshold: float | None = None,
                         image_size: tuple[int, int] | None = None,
-                        lidar_backend: str | None = None) -> Predictor:
+                        lidar_backend: str | None = None, source: str | None = None) -> Predictor:
         """Load any trav checkpoint (``weights_only``; the network's config comes from its
         hyper-parameters, no Hydra config needed).
 
         ``threshold``: overrides the best-F1 threshold the eval stage stored in the checkpoint
         (0.5 where it stored none). ``image_size``: only for checkpoints that record no
-        training size. ``lidar_backend``: override the LiDAR encoder's backend.
-        Raises ``FileNotFoundError`` or :class:`~trav.deploy.checkpoint.CheckpointError`.
+        training size. ``lidar_backend``: override the LiDAR encoder's backend. ``source``: the
+        setting that names the path, for the errors' hints (default ``predict.checkpoint=PATH``).
+        Raises :class:`~trav.deploy.checkpoint.CheckpointError` (its ``CheckpointNotFoundError``
+        is also a ``FileNotFoundError``).
         """
-        net = load_network(path, image_size=image_size, lidar_backend=lidar_backend)
+        from trav.deploy.checkpoint import DEFAULT_SOURCE
+
+        net = load_network(path, image_size=image_size, lidar_backend=lidar_backend,
+                           source=source or DEFAULT_SOURCE)
         thr = threshold if threshold is not None else (net.threshold if net.threshold is not None else 0.5)
         return cls(net.model, net.image_size, threshold=thr, device=device, precision=precision)
 

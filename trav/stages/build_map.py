@@ -33,7 +33,7 @@ from tqdm import tqdm
 
 from trav.deploy.mapping import LAYERS, TraversabilityMap
 from trav.deploy.prediction import Prediction
-from trav.errors import DataError
+from trav.errors import DataError, DataNotFoundError
 from trav.metrics import LabelMetricsAccumulator
 from trav.stages.context import RunContext
 
@@ -91,7 +91,7 @@ class _Predictions:
         if path.is_file():
             from trav.deploy.checkpoint import checkpoint_threshold
 
-            thr = checkpoint_threshold(path)
+            thr = checkpoint_threshold(path, source="map.checkpoint=PATH")
             if thr is not None:
                 return thr
         return 0.5
@@ -99,12 +99,13 @@ class _Predictions:
     def _load_predictor(self, why: Path):
         path = self._checkpoint()
         if not path.is_file():
-            raise FileNotFoundError(
+            raise DataNotFoundError(
                 f"{why}: no prediction there and no checkpoint at {path} to make one; run stages=[predict,map], "
                 "set map.predictions=DIR or map.checkpoint=PATH, or map.semantic=false for a geometric map only")
         from trav.deploy.predictor import Predictor
 
-        return Predictor.from_checkpoint(path, device=_device(self.ctx.cfg.map.device))
+        return Predictor.from_checkpoint(path, device=_device(self.ctx.cfg.map.device),
+                                         source="map.checkpoint=PATH")
 
     def __call__(self, frame) -> Prediction | None:
         if not self.semantic:

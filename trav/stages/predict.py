@@ -30,6 +30,7 @@ import numpy as np
 from tqdm import tqdm
 
 from trav.data import Sequence
+from trav.errors import DataNotFoundError
 from trav.io import write_png
 from trav.stages.context import RunContext
 
@@ -53,7 +54,7 @@ def build_predictor(ctx: RunContext):
         thr = thr if thr is not None else float(ctx.metrics.get("eval/threshold", 0.5))
         return Predictor(ctx.state["module"].model, tuple(ctx.cfg.train.image_size), threshold=thr,
                          device=kw["device"], precision=kw["precision"])
-    raise FileNotFoundError(f"{path}: no checkpoint to predict with; run stages=[...,train,predict] "
+    raise DataNotFoundError(f"{path}: no checkpoint to predict with; run stages=[...,train,predict] "
                             "or set predict.checkpoint=PATH")
 
 

@@ -37,6 +37,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from trav.errors import ConfigError, DataError, TravError, one_line
+
 log = logging.getLogger("trav.export")
 
 FORMATS = ("torchscript", "onnx")
@@ -49,6 +51,8 @@ def metadata(net, predictor) -> dict:
             "input_size": list(net.image_size), "inputs": names, "outputs": ["logits"],
             "mean": predictor.mean.ravel().tolist(), "std": predictor.std.ravel().tolist(),
             "lidar_channels": ["x", "y", "z", "r", "d"], "threshold": predictor.threshold,
+            # "eval": the eval stage's best-F1 threshold; "default": none stored, 0.5 used
+            "threshold_source": "eval" if net.threshold is not None else "default",
             "checkpoint": str(net.path)}
 
 
@@ -122,9 +126,18 @@ def export(checkpoint: str | Path, out: str | Path, fmt: str = "torchscript", *,
     from trav.deploy.predictor import Predictor
 
     if fmt not in FORMATS:
-        raise ValueError(f"--format must be one of {FORMATS}, got {fmt!r}")
+        raise ConfigError(f"--format: must be one of {FORMATS}, got {fmt!r}")
     ckpt, out = Path(checkpoint), Path(out)
-    net = load_network(ckpt, lidar_backend="dense")
+    if out.is_dir():
+        raise DataError(f"{out}: is a folder; pass the file to write as OUT, e.g. {out / ('net.onnx' if fmt == 'onnx' else 'net.pt')}")
+    if fmt == "onnx":
+        try:
+            import onnx  # noqa: F401
+            import onnxruntime  # noqa: F401
+        except ImportError as e:
+            raise ConfigError(f"--format onnx: needs onnx and onnxruntime ({e.name} is not installed); "
+                              "pip install -e '.[export]', or use --format torchscript") from None
+    net = load_network(ckpt, lidar_backend="dense", source="another CHECKPOINT argument")
     thr = net.threshold if net.threshold is not None else 0.5
     predictor = Predictor(net.model, net.image_size, threshold=thr, device="cpu")
     frame, where = example_frame(ckpt, None if config is None else Path(config), split)
@@ -134,7 +147,10 @@ def export(checkpoint: str | Path, out: str | Path, fmt: str = "torchscript", *,
     model = net.model.eval()
     with torch.inference_mode():
         ref = model(*args).numpy()
-    out.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise DataError(f"{out.parent}: cannot create the output folder ({e.strerror or e}); pass another OUT") from None
     meta = metadata(net, predictor)
     with warnings.catch_warnings():
         # the trace records the training size's shapes as constants, which is the contract here
@@ -148,6 +164,13 @@ def export(checkpoint: str | Path, out: str | Path, fmt: str = "torchscript", *,
             got, back = _write_onnx(model, args, out, meta, meta["inputs"])
     diff = float(np.abs(got - ref).max())
     return {"path": out, "format": fmt, "max_abs_diff": diff, "on": where, "metadata": back}
+
+
+def full_error() -> bool:
+    """``TRAV_FULL_ERROR=1`` (or ``HYDRA_FULL_ERROR=1``, as for ``trav.run``): keep tracebacks."""
+    import os
+
+    return os.environ.get("TRAV_FULL_ERROR", os.environ.get("HYDRA_FULL_ERROR", "0")) == "1"
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -166,12 +189,19 @@ def main(argv: Seq[str] | None = None) -> int:
     logging.basicConfig(level=logging.WARNING)
     try:
         r = export(a.checkpoint, a.out, a.format, config=a.config, split=a.split)
-    except (FileNotFoundError, ValueError) as e:
-        print(f"export: {e}", file=sys.stderr)
-        return 2
+    except TravError as e:  # the user's file or argument: one line (TRAV_FULL_ERROR=1: traceback)
+        if full_error():
+            raise
+        print(f"trav: error: {one_line(str(e))}", file=sys.stderr)
+        return 1
     m = r["metadata"]
     print(f"wrote {r['path']} ({r['format']}): {m['model']}, inputs {m['inputs']} at {m['input_size'][0]}x"
           f"{m['input_size'][1]} (W x H), output logits")
+    if m.get("threshold_source") == "default":
+        print(f"threshold {m['threshold']:g} in the metadata is the default: the checkpoint has no eval "
+              "threshold (run stages=[eval] on it to store the best-F1 one)")
+    else:
+        print(f"threshold {m['threshold']:.4g} in the metadata: the eval stage's best-F1 threshold")
     print(f"max |exported - eager| = {r['max_abs_diff']:.3g} on {r['on']}")
     if r["max_abs_diff"] >= a.tol:
         print(f"export: difference {r['max_abs_diff']:.3g} is not below --tol {a.tol:g}", file=sys.stderr)
