@@ -107,6 +107,8 @@ map:                       # stages=[map]: traversability elevation map along ea
                            # network's best-F1 threshold stored by the eval stage in the checkpoint, else 0.5
   occlusion: true          # z-buffer the scan when sampling a prediction PNG at each point's pixel
   score: true              # synthetic world: score against the BEV ground truth (map/iou ...)
+  max_pose_jump: 10.0      # m: a larger move of the base between two posed frames (a pose glitch, a gap)
+                           # starts a new map segment, map/<seq>.1/ ..., with a warning (map/pose_jumps)
   grid:                    # TraversabilityMap's arguments
     size: 30.0             # m: side of the robot-centric square grid (issue 10: 30 m x 30 m)
     resolution: 0.1        # m per cell (issue 10: 0.1 m)

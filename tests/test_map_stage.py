@@ -98,3 +98,55 @@ def test_folder_drive_with_and_without_poses(tmp_path: Path):
 
 
 # the map stage's predictor branch runs the real Predictor in tests/test_map_predictor.py
+
+
+def _glitch_drive(tmp_path: Path, jump: float) -> Path:
+    """The folder drive with frame 0003 of s1 moved ``jump`` metres along y (a pose glitch)."""
+    root = write_folder_drive(tmp_path / "drive")
+    poses = root / "s1" / "poses.txt"
+    rows = np.loadtxt(poses)
+    rows[np.isclose(rows[:, 0], 1.5), 2] += jump  # frame 0003 is at t = 1.5 s
+    np.savetxt(poses, rows, fmt="%.6f")
+    return root
+
+
+def test_a_pose_glitch_starts_a_new_segment_not_a_huge_mosaic(tmp_path, caplog):
+    root = _glitch_drive(tmp_path, 1e6)
+    cfg = compose_cfg(["dataset=folder", f"dataset.root={root}", "stages=[map]", "map.semantic=false"])
+    with caplog.at_level("WARNING", logger="trav.stages.build_map"):
+        m = run(cfg, tmp_path / "run")
+    # frames 0000-0002 | 0003 (the glitch) | 0004: two jumps, three segments of s1's five frames
+    assert m["map/pose_jumps"] == 2 and m["map/frames"] == 5 and m["map/sequences"] == 1
+    assert "jumps 1e+06 m from frame 0002 to frame 0003" in caplog.text
+    for name, n in (("s1", 3), ("s1.1", 1), ("s1.2", 1)):
+        z = np.load(tmp_path / "run" / "map" / name / "layers.npz")
+        assert len(z["trajectory"]) == n and z["trav"].size < 1000 * 1000
+    m = run(compose_cfg(["dataset=folder", f"dataset.root={_glitch_drive(tmp_path / 'b', 5.0)}", "stages=[map]",
+                         "map.semantic=false"]), tmp_path / "small")
+    assert m["map/pose_jumps"] == 0  # 5 m is under map.max_pose_jump's 10 m: one map
+
+
+@pytest.mark.parametrize("override, message", [
+    ("map.grid.resolution=0", "map.grid.resolution: must be > 0"),
+    ("map.grid.resolution=-0.1", "map.grid.resolution: must be > 0"),
+    ("map.grid.size=100000", "map.grid: a 100000 m grid at 0.1 m is 1000000x1000000 cells and would take"),
+    ("map.grid.w_geo=2", "map.grid: map.w_geo must be in [0, 1]"),
+])
+def test_bad_grid_is_a_config_error(tmp_path, override, message):
+    from trav.errors import ConfigError
+
+    root = write_folder_drive(tmp_path / "drive")
+    cfg = compose_cfg(["dataset=folder", f"dataset.root={root}", "stages=[map]", "map.semantic=false", override])
+    with pytest.raises(ConfigError, match=message.replace("[", r"\[").replace("]", r"\]")):
+        run(cfg, tmp_path / "run")
+
+
+def test_unwritable_map_output_is_a_data_error(tmp_path):
+    from trav.errors import DataError
+
+    root = write_folder_drive(tmp_path / "drive")
+    cfg = compose_cfg(["dataset=folder", f"dataset.root={root}", "stages=[map]", "map.semantic=false"])
+    (tmp_path / "run" / "map").mkdir(parents=True)
+    (tmp_path / "run" / "map" / "s1").write_text("a file in the way")
+    with pytest.raises(DataError, match=r"map/s1: cannot write the map"):
+        run(cfg, tmp_path / "run")

@@ -13,6 +13,12 @@ world-fixed mosaic of the whole drive, which is written as
 * ``map/<seq>/costmap.pgm`` + ``costmap.yaml`` (ROS map_server format, :mod:`trav.deploy.costmap`);
 * ``figures/map_<seq>.png``: top-down layers with the trajectory (the paper's Fig. 7 bottom row).
 
+A move of the base larger than ``map.max_pose_jump`` between two posed frames (a pose glitch,
+a gap in the trajectory) ends the map there and starts a new segment, ``map/<seq>.1/``,
+``map/<seq>.2/``... (a warning names the frames; ``map/pose_jumps`` counts them), so a mosaic
+never spans the jump. A grid or mosaic larger than half the free memory is a
+:class:`~trav.errors.ConfigError` that says its size.
+
 On the synthetic world (whose scenes know the truth everywhere) the observed cells are scored
 against a BEV ground truth (:mod:`trav.datasets.synthetic.bev_gt`): ``map/iou``, ``map/fpr``,
 ``map/fnr`` of the fused layer, ``map/geo_{iou,fpr,fnr}`` / ``map/sem_*`` of each layer alone,
@@ -33,7 +39,7 @@ from tqdm import tqdm
 
 from trav.deploy.mapping import LAYERS, TraversabilityMap
 from trav.deploy.prediction import Prediction
-from trav.errors import DataError, DataNotFoundError
+from trav.errors import ConfigError, DataError, DataNotFoundError
 from trav.metrics import LabelMetricsAccumulator
 from trav.stages.context import RunContext
 
@@ -140,6 +146,12 @@ class Mosaic:
         hi = np.floor(xy.max(0) / r).astype(np.int64) + half + 1
         self.ix0, self.iy0 = int(lo[0]), int(lo[1])
         shape = (int(hi[1] - lo[1]), int(hi[0] - lo[0]))
+        need, avail = len(LAYERS) * 4 * shape[0] * shape[1], _available_memory()
+        if avail is not None and need > avail // 2:
+            raise ConfigError(f"map: the drive's mosaic is {shape[1]}x{shape[0]} cells "
+                              f"({shape[1] * r:.0f} x {shape[0] * r:.0f} m) and would take {need / 2**30:.1f} GiB "
+                              f"({avail / 2**30:.1f} GiB free); raise map.grid.resolution, or map fewer "
+                              "frames (dataset.sequences=...)")
         self.resolution = r
         self.layers = {k: np.zeros(shape, np.float32) if k == "observed_count" else np.full(shape, np.nan, np.float32)
                        for k in LAYERS}
@@ -174,6 +186,60 @@ def _base_xy(seq) -> np.ndarray:
 def map_kwargs(ctx: RunContext) -> dict:
     grid = OmegaConf.to_container(ctx.cfg.map.grid, resolve=True)
     return {**grid, "device": _device(ctx.cfg.map.device)}
+
+
+#: float32 (n, n) planes a TraversabilityMap holds (state 5, scratch 5, bins 4, geometric 1,
+#: footprint 1): what the memory check of :func:`new_map` counts
+_GRID_PLANES = 16
+
+
+def new_map(ctx: RunContext) -> TraversabilityMap:
+    """A :class:`TraversabilityMap` from ``map.grid``; a bad or too large grid is a
+    :class:`ConfigError` naming the key (and the memory it would take), not a traceback or an
+    allocation the machine cannot make."""
+    kw = map_kwargs(ctx)
+    res, size = float(kw["resolution"]), float(kw["size"])
+    if not res > 0:
+        raise ConfigError(f"map.grid.resolution: must be > 0 m per cell, got {res}; e.g. map.grid.resolution=0.1")
+    n = int(round(size / res))
+    need = _GRID_PLANES * 4 * n * n
+    avail = _available_memory()
+    if avail is not None and need > avail // 2:
+        raise ConfigError(f"map.grid: a {size:g} m grid at {res:g} m is {n}x{n} cells and would take "
+                          f"{need / 2**30:.1f} GiB (this machine has {avail / 2**30:.1f} GiB free); "
+                          "raise map.grid.resolution or lower map.grid.size")
+    try:
+        return TraversabilityMap(**kw)
+    except (ValueError, TypeError) as e:
+        raise ConfigError(f"map.grid: {e}") from None
+
+
+def _available_memory() -> int | None:
+    """Bytes of memory available now (Linux ``MemAvailable``), None where unknown."""
+    try:
+        for line in Path("/proc/meminfo").read_text().splitlines():
+            if line.startswith("MemAvailable:"):
+                return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        return None
+    return None
+
+
+def segments(seq, xy: np.ndarray, max_jump: float) -> list[np.ndarray]:
+    """The frame indices with a valid pose, cut where the base moves more than ``max_jump``
+    metres (x, y) between two consecutive posed frames: a pose glitch or a gap in the
+    trajectory starts a new map segment instead of a mosaic the size of the jump. Each jump is
+    a warning naming the sequence, the two frames and the distance. ``xy``: :func:`_base_xy`."""
+    idx = np.flatnonzero(seq.pose_valid)
+    if len(idx) == 0:
+        return []
+    step = np.linalg.norm(np.diff(xy, axis=0), axis=1)
+    cut = np.flatnonzero(~(step <= max_jump)) + 1  # NaN steps cut too
+    for c in cut:
+        log.warning("map: sequence %s: the pose jumps %.4g m from frame %s to frame %s (more than "
+                    "map.max_pose_jump=%g m): a new map segment starts at %s", seq.name, step[c - 1],
+                    seq.frame_ids[idx[c - 1]], seq.frame_ids[idx[c]], max_jump, seq.frame_ids[idx[c]])
+    return np.split(idx, cut)
 
 
 def score(layers: dict[str, np.ndarray], gt: np.ndarray, threshold: float, accs: dict) -> None:
@@ -241,6 +307,28 @@ def map_figure(layers: dict, origin, resolution: float, traj: np.ndarray, path: 
     save_figure(fig, path)
 
 
+def _write_segment(ctx: RunContext, ds, seq_name: str, name: str, mosaic: Mosaic, traj: np.ndarray,
+                   preds: _Predictions, synthetic: bool) -> np.ndarray | None:
+    """Write ``map/<name>/`` (layers.npz, costmap); return the BEV ground truth on the
+    synthetic world (else None). An unwritable output folder is a :class:`DataError`."""
+    from trav.deploy.costmap import write_costmap
+
+    out = ctx.out_dir / "map" / name
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        np.savez_compressed(out / "layers.npz", **mosaic.layers, origin=np.asarray(mosaic.origin),
+                            resolution=np.float64(mosaic.resolution), trajectory=traj)
+        write_costmap(out, mosaic.layers["trav"], mosaic.origin, mosaic.resolution, preds.threshold)
+    except OSError as e:
+        raise DataError(f"{out}: cannot write the map ({e.strerror or e}); free space, or run with "
+                        "hydra.run.dir=<a writable folder>") from None
+    if not synthetic:
+        return None
+    from trav.datasets.synthetic.bev_gt import synthetic_bev_gt
+
+    return synthetic_bev_gt(ds, seq_name, mosaic.origin, mosaic.resolution, mosaic.layers["trav"].shape)
+
+
 def run_map(ctx: RunContext) -> dict[str, float]:
     mcfg = ctx.cfg.map
     ds = ctx.dataset
@@ -253,49 +341,42 @@ def run_map(ctx: RunContext) -> dict[str, float]:
     if split != "all" and getattr(ds, "sequences_override", None) is None and not getattr(ds, "split", True):
         log.info("map: dataset %s defines no splits: mapping all its sequences", getattr(ds, "root", ""))
         split = "all"  # a folder drive without splits.yaml (as stages=[predict] does)
+    max_jump = float(mcfg.get("max_pose_jump", 10.0))
+    jumps = 0
     for seq in ds.sequences(split):
         valid = seq.pose_valid
         if not valid.any():
             log.warning("map: sequence %s has no poses; skipped (%d frames)", seq.name, len(seq))
             skipped += len(seq)
             continue
-        tmap = TraversabilityMap(**map_kwargs(ctx))
-        mosaic = Mosaic(tmap, _base_xy(seq))
-        seq_frames = 0
-        png0, net0 = preds.from_png, preds.from_network
-        for i in tqdm(range(len(seq)), desc=f"map {seq.name}", unit="frame"):
-            if not valid[i]:
-                skipped += 1
-                continue
-            frame = seq[i]
-            pred = preds(frame)
-            t0 = time.perf_counter()
-            tmap.update(frame, pred)
-            t_update += time.perf_counter() - t0
-            mosaic.paste(tmap)
-            seq_frames += 1
-        frames += seq_frames
-        recentres += tmap.recentres
-        n_seq += 1
-        out = ctx.out_dir / "map" / seq.name
-        out.mkdir(parents=True, exist_ok=True)
-        traj = _base_xy(seq)
-        np.savez_compressed(out / "layers.npz", **mosaic.layers, origin=np.asarray(mosaic.origin),
-                            resolution=np.float64(mosaic.resolution), trajectory=traj)
-        from trav.deploy.costmap import write_costmap
-
-        write_costmap(out, mosaic.layers["trav"], mosaic.origin, mosaic.resolution, preds.threshold)
-        gt = None
-        if synthetic:
-            from trav.datasets.synthetic.bev_gt import synthetic_bev_gt
-
-            gt = synthetic_bev_gt(ds, seq.name, mosaic.origin, mosaic.resolution, mosaic.layers["trav"].shape)
-            score(mosaic.layers, gt, preds.threshold, accs)
-        map_figure(mosaic.layers, mosaic.origin, mosaic.resolution, traj, ctx.figures_dir / f"map_{seq.name}.png",
-                   f"traversability map: {seq.name} ({seq_frames} frames)", gt,
-                   semantic_source(preds.from_png - png0, preds.from_network - net0))
+        skipped += int((~valid).sum())
+        xy = _base_xy(seq)
+        parts = segments(seq, xy, max_jump)
+        jumps += len(parts) - 1
+        for k, idx in enumerate(parts):
+            name = seq.name if k == 0 else f"{seq.name}.{k}"  # map/<seq>/, map/<seq>.1/, ...
+            tmap = new_map(ctx)
+            traj = xy[np.searchsorted(np.flatnonzero(valid), idx)]
+            mosaic = Mosaic(tmap, traj)
+            png0, net0 = preds.from_png, preds.from_network
+            for i in tqdm(idx, desc=f"map {name}", unit="frame"):
+                frame = seq[int(i)]
+                pred = preds(frame)
+                t0 = time.perf_counter()
+                tmap.update(frame, pred)
+                t_update += time.perf_counter() - t0
+                mosaic.paste(tmap)
+            frames += len(idx)
+            recentres += tmap.recentres
+            n_seq += k == 0
+            gt = _write_segment(ctx, ds, seq.name, name, mosaic, traj, preds, synthetic)
+            if gt is not None:
+                score(mosaic.layers, gt, preds.threshold, accs)
+            map_figure(mosaic.layers, mosaic.origin, mosaic.resolution, traj, ctx.figures_dir / f"map_{name}.png",
+                       f"traversability map: {name} ({len(idx)} frames)", gt,
+                       semantic_source(preds.from_png - png0, preds.from_network - net0))
     m = {"map/sequences": float(n_seq), "map/frames": float(frames), "map/skipped_no_pose": float(skipped),
-         "map/recentres": float(recentres), "map/frames_from_png": float(preds.from_png),
+         "map/recentres": float(recentres), "map/pose_jumps": float(jumps), "map/frames_from_png": float(preds.from_png),
          "map/frames_from_network": float(preds.from_network), "map/threshold": preds.threshold}
     if frames:
         m["map/ms_per_update"] = 1e3 * t_update / frames
