@@ -155,3 +155,18 @@ def test_sixteen_bit_prediction_pngs_stop_the_map_stage(tmp_path):
         cv2.imwrite(str(d / f"{f}.png"), np.full((48, 64), 65535, np.uint16))
     with pytest.raises(DataError, match="prediction PNG is single-channel uint16"):
         run(cfg, tmp_path / "run")
+
+
+@pytest.mark.parametrize("edit, message", [
+    (lambda r: r.__setitem__((5, 0), r[4, 0]), r"line 6: stamp 0\.400000 s repeats line 5's 0\.400000 s"),
+    (lambda r: r.__setitem__((5, 0), 0.1), r"line 6: stamp 0\.100000 s goes back from line 5's 0\.400000 s"),
+    (lambda r: r.__setitem__((slice(7, 9), slice(4, 8)), 0.0), r"line 8: quaternion qx qy qz qw is all zeros"),
+])
+def test_poses_file_names_the_bad_line(tmp_path, edit, message):
+    root = write_folder_drive(tmp_path / "d", seqs=("s0",), n_frames=2)
+    poses = root / "s0" / "poses.txt"
+    rows = np.loadtxt(poses)
+    edit(rows)
+    np.savetxt(poses, rows, fmt="%.6f")
+    with pytest.raises(DataError, match=r"poses\.txt: " + message):
+        FolderDataset(root=str(root)).sequences("all")

@@ -147,7 +147,9 @@ def read_poses(path: Path, timestamps: np.ndarray, max_gap_s: float | None = Non
 
 
 def _read_poses(path: Path, timestamps: np.ndarray) -> Trajectory:
-    rows = read_table(path, "poses file")
+    numbered = read_numbered_table(path, "poses file")
+    rows = [r for _, r in numbered]
+    lines = [n for n, _ in numbered]
     widths = {len(r) for r in rows}
     if len(widths) > 1:
         raise DataError(f"{path}: rows have different column counts {sorted(widths)}")
@@ -160,6 +162,18 @@ def _read_poses(path: Path, timestamps: np.ndarray) -> Trajectory:
     if not np.all(np.isfinite(arr)):
         raise DataError(f"{path}: poses contain NaN or inf")
     if arr.shape[1] == 8:
+        back = np.flatnonzero(np.diff(arr[:, 0]) <= 0)
+        if len(back):
+            b = int(back[0]) + 1
+            how = "repeats" if arr[b, 0] == arr[b - 1, 0] else "goes back from"
+            raise DataError(f"{path}: line {lines[b]}: stamp {arr[b, 0]:.6f} s {how} line {lines[b - 1]}'s "
+                            f"{arr[b - 1, 0]:.6f} s ({len(back)} such rows); TUM rows must be sorted by time "
+                            "with no duplicates (sort the file, drop repeated rows)")
+        qn = np.linalg.norm(arr[:, 4:8], axis=1)
+        zero = np.flatnonzero(qn < 1e-9)
+        if len(zero):
+            raise DataError(f"{path}: line {lines[zero[0]]}: quaternion qx qy qz qw is all zeros, not a rotation "
+                            f"({len(zero)} such rows); write the pose's real orientation (identity: 0 0 0 1)")
         try:
             return Trajectory.from_tum(arr)
         except ValueError as e:
