@@ -9,12 +9,11 @@ fresh interpreter costs 5-6 s a row; the rows in ``IN_A_PROCESS`` also run as a 
 
 from __future__ import annotations
 
+import logging
 import os
 import subprocess
 import sys
 from pathlib import Path
-
-import logging
 
 import cv2
 import numpy as np
