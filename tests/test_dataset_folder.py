@@ -1,3 +1,4 @@
+import json
 from pathlib import Path
 
 import numpy as np
@@ -90,20 +91,33 @@ def test_nan_records_are_no_returns(folder_drive: Path):
     np.testing.assert_array_equal(f.point_classes, labels[keep])
 
 
-def test_scan_of_only_nan_is_an_error(folder_drive: Path):
+def test_scan_of_only_nan_is_a_frame_without_points(folder_drive: Path):
     p = folder_drive / "s0" / "lidar" / "0001.bin"
     a = np.fromfile(p, "<f4").reshape(-1, 4)
     a[:, :3] = np.nan
     a.tofile(p)
-    with pytest.raises(DataError, match=r"0001\.bin.*no valid points"):
-        _seq(folder_drive)[1]
+    f = _seq(folder_drive)[1]
+    assert f.points.shape == (0, 4) and f.no_returns == len(a) and len(f.point_classes) == 0
 
 
 @pytest.mark.parametrize("content", [b"", np.zeros(40, "<f4").tobytes()], ids=["empty", "all_zero"])
-def test_empty_or_all_zero_scan(folder_drive: Path, content: bytes):
+def test_empty_or_all_zero_scan_is_predicted_but_not_labelled(folder_drive: Path, tmp_path: Path, content: bytes):
+    """The reader keeps the frame (0 points; predict runs it on the image alone, counted); the
+    label stage records it as skipped with the reason, and labels the rest."""
     (folder_drive / "s0" / "lidar" / "0000.bin").write_bytes(content)
-    with pytest.raises(DataError, match=r"0000\.bin.*no valid points"):
-        _seq(folder_drive)[0]
+    np.zeros(len(content) // 16, "<u4").tofile(folder_drive / "s0" / "point_classes" / "0000.label")
+    f = _seq(folder_drive)[0]
+    assert f.points.shape == (0, 4) and f.no_returns == len(content) // 16
+    from tests.test_run import compose_cfg
+    from trav.run import run
+
+    out = tmp_path / "run"
+    cfg = compose_cfg(["dataset=folder", f"dataset.root={folder_drive}", "stages=[label]", "labeler=footprint",
+                       "dataset.sequences=[s0]"])
+    run(cfg, out)
+    store = Path((out / "labels" / "store.txt").read_text().strip())
+    manifest = json.loads((store / "manifest.json").read_text())
+    assert "s0/0000: scan has no valid points" in json.dumps(manifest)
 
 
 def test_missing_calibration(folder_drive: Path):

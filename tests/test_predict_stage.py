@@ -34,6 +34,7 @@ def bare_drive(root: Path) -> Path:
     pts = np.fromfile(scan, "<f4").reshape(-1, 4)
     pts[:, 0] *= -1  # all behind the LiDAR (and the camera)
     pts.tofile(scan)
+    np.zeros((10, 4), "<f4").tofile(root / "d0" / "lidar" / "0002.bin")  # all no-returns: no point at all
     return root
 
 
@@ -42,7 +43,8 @@ def test_predict_on_a_drive_without_gt_or_poses(tmp_path, trained):  # noqa: F81
     out = tmp_path / "run"
     m = run(_cfg("stages=[predict]", "dataset=folder", f"dataset.root={root}",
                  f"predict.checkpoint={trained}", "predict.device=cpu"), out)
-    assert m["predict/frames"] == 4 and m["predict/frames_without_points"] == 1
+    # 0003: no point in view; 0002: an all-zero scan (no point at all): both predicted, counted
+    assert m["predict/frames"] == 4 and m["predict/frames_without_points"] == 2
     assert m["predict/ms_per_frame"] > 0 and m["predict/fps"] == pytest.approx(1000 / m["predict/ms_per_frame"])
     assert m["predict/threshold"] == 0.5  # no eval stage ever ran on this checkpoint
     assert json.loads((out / "metrics.json").read_text())["predict/frames"] == 4

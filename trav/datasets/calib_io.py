@@ -149,11 +149,11 @@ def read_scan_with_labels(
     None)`` with the no-return records (NaN/inf or x=y=z=0, :func:`trav.io.returns_mask`)
     removed from both, so the labels stay aligned with the kept points. ``label_path`` that
     does not exist gives ``None`` labels. Raises :class:`DataError` (naming the file) for a
-    truncated scan, a label count that differs from the record count, or a scan with no
-    valid point.
+    truncated scan or a label count that differs from the record count. A scan with no valid
+    point gives (0, 4) points: the frame is still predicted; the label stage skips it.
     """
     raw = read_scan_raw(bin_path)
-    points, keep = drop_no_returns(raw, bin_path)
+    points, keep = drop_no_returns(raw, bin_path, allow_empty=True)
     classes = None
     if label_path is not None and Path(label_path).is_file():
         classes = read_point_labels(label_path, n_points=len(raw))[keep]

@@ -323,7 +323,9 @@ class FolderDataset(Dataset):
             )
         scan_path = seq_dir / "lidar" / f"{fid}.bin"
         raw = read_scan_raw(scan_path, fields)
-        points, keep = drop_no_returns(raw, scan_path)
+        # an empty scan is a frame with 0 points: predict runs it on the image alone (counted),
+        # the label stage records it as skipped (a label needs the LiDAR)
+        points, keep = drop_no_returns(raw, scan_path, allow_empty=True)
         point_classes = None
         pc_path = seq_dir / "point_classes" / f"{fid}.label"
         if pc_path.is_file():

@@ -98,6 +98,9 @@ def run_label(ctx: RunContext) -> dict[str, float]:
             if status is None or bool(lcfg.overwrite):
                 try:  # reading the frame is inside the guard: one bad file skips one frame
                     frame = seq[i]
+                    if len(frame.points) == 0:  # the readers keep such a frame for predict
+                        raise DataError(f"{frame.sequence}/{frame.frame_id}: scan has no valid points "
+                                        f"({frame.no_returns} records, all empty, zero or NaN no-returns)")
                     t0 = time.perf_counter()  # label/seconds_per_frame times the labeler only
                     # the robot's own body is never a label (255), whatever the labeler made of it
                     result = labeler.label(seq, frame).without_ego(frame.ego_mask)
