@@ -225,3 +225,14 @@ def test_cuda_agrees_with_the_cpu(trained, drive, precision):
     assert gpu._buf["image"].is_cuda and gpu._buf["host_image"].is_pinned()
     assert np.abs(p.prob - cpu.prob).max() < (1e-4 if precision == "32" else 0.05)
     np.testing.assert_array_equal(np.isnan(p.point_prob), np.isnan(cpu.point_prob))
+
+
+def test_another_aspect_ratio_is_said_once(trained, drive, caplog):
+    """CAM 128x96 (4:3) into NET 96x64 (3:2): the squash is logged once per camera size."""
+    p = Predictor.from_checkpoint(trained, device="cpu")
+    with caplog.at_level("WARNING", logger="trav.deploy"):
+        for frame in drive:
+            p(frame.image, frame.points, frame.calib)
+    msgs = [r.getMessage() for r in caplog.records if "aspect" in r.getMessage()]
+    assert len(msgs) == 1 and "camera 128x96 (aspect 1.333) is resized to the network's 96x64 (aspect 1.500)" in msgs[0]
+    assert "squashed 11% vertically" in msgs[0]

@@ -16,6 +16,7 @@ resolution changes), so a stream of frames reuses them; each frame's returned ``
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -28,6 +29,8 @@ from trav.data import Calib, Frame, Sequence
 from trav.datasets.inputs import frame_inputs, normalise_image
 from trav.deploy.checkpoint import load_network
 from trav.deploy.prediction import Prediction
+
+log = logging.getLogger("trav.deploy")
 
 PRECISIONS = {"32": None, "16-mixed": torch.float16, "bf16-mixed": torch.bfloat16}
 
@@ -69,6 +72,7 @@ class Predictor:
         self.std = np.asarray(std, np.float32).reshape(3, 1, 1)
         self._calib: tuple[Calib, Calib] | None = None  # (camera calib, scaled to self.size)
         self._buf: dict[str, np.ndarray | torch.Tensor] = {}
+        self._warned_aspect: set[tuple[int, int]] = set()  # camera sizes already warned about
 
     @classmethod
     def from_checkpoint(cls, path: str | Path, device: str | torch.device = "auto",
@@ -99,6 +103,13 @@ class Predictor:
             W0, H0 = calib.image_size
             W, H = self.size
             self._calib = (calib, calib.scaled(W / W0, H / H0))
+            aspect = (W0 / H0) / (W / H)
+            if abs(aspect - 1.0) > 0.01 and (W0, H0) not in self._warned_aspect:
+                self._warned_aspect.add((W0, H0))
+                log.warning("camera %dx%d (aspect %.3f) is resized to the network's %dx%d (aspect %.3f): "
+                            "the image is squashed %.0f%% %s; train at this camera's aspect ratio "
+                            "(train.image_size) for the best result", W0, H0, W0 / H0, W, H, W / H,
+                            100 * abs(aspect - 1.0), "horizontally" if aspect > 1 else "vertically")
         if not self._buf:
             W, H = self.size
             pin = self.device.type == "cuda"
