@@ -34,6 +34,19 @@ def test_inspect_on_folder_drive(folder_drive: Path, tmp_path: Path):
     assert "data/frames" in format_metrics(m)
 
 
+def test_inspect_skips_a_bad_frame_and_counts_it(folder_drive: Path, tmp_path: Path):
+    """A truncated image is a recorded, counted skip (as labeling does), not the end of the run."""
+    img = folder_drive / "s0" / "images" / "0000.png"
+    img.write_bytes(img.read_bytes()[:-20])
+    cfg = compose_cfg(["dataset=folder", f"dataset.root={folder_drive}", "stages=[inspect]", "inspect.frames=[s0:0,s0:1]",
+                       "inspect.contact_sheet=0"])
+    out = tmp_path / "run"
+    m = run(cfg, out)
+    assert m["data/inspected_frames"] == 1 and m["data/skipped_frames"] == 1
+    skipped = json.loads((out / "inspect_skipped.json").read_text())
+    assert list(skipped) == ["s0_0000"] and "0000.png: PNG is truncated" in skipped["s0_0000"]
+
+
 def test_explicit_frames_and_errors(folder_drive: Path, tmp_path: Path):
     cfg = compose_cfg(["dataset=folder", f"dataset.root={folder_drive}", "stages=[inspect]", "inspect.frames=[s1:3]",
                        "inspect.contact_sheet=0"])

@@ -8,6 +8,9 @@ dataset has GT, and metrics: ``data/frames``, ``data/sequences``, ``data/frames_
 ``data/points_in_view`` (mean over inspected frames), ``data/no_return_share`` (the share of
 the inspected scans' records that were no-returns, NaN or zero, and were dropped) and, where
 per-point and per-pixel labels both exist, ``data/lidar_pixel_label_agreement``.
+A frame whose files are bad (a truncated image, a scan of the wrong size) is skipped, as
+labeling does: ``data/skipped_frames`` counts them and ``inspect_skipped.json`` lists each
+with its reason.
 
 The BEV panel is drawn in the calibration's base frame when it gives ``T_base_lidar``
 (gravity-aligned, x forward), else in the LiDAR frame; its axis labels say which. A
@@ -16,6 +19,7 @@ sequence's ego mask (the robot's own body) is hatched in magenta on both image p
 
 from __future__ import annotations
 
+import json
 import logging
 
 import numpy as np
@@ -23,7 +27,8 @@ from tqdm import tqdm
 
 from trav.data import Frame, Sequence
 from trav.datasets.agreement import lidar_pixel_label_agreement
-from trav.errors import ConfigError
+from trav.errors import ConfigError, DataError
+from trav.io import atomic_write_text
 from trav.geometry.footprint import BevGrid, footprint_bev_mask, footprint_image_mask
 from trav.geometry.projection import project_points
 from trav.geometry.transforms import geometry_points
@@ -155,13 +160,22 @@ def run_inspect(ctx: RunContext) -> dict[str, float]:
     grid = BevGrid(tuple(icfg.bev.x_range), tuple(icfg.bev.y_range), float(icfg.bev.resolution))
     per_frame: list[dict[str, float]] = []
     gt_tiles, gt_titles = [], []
+    skipped: dict[str, str] = {}  # frame key -> why: one bad file is a counted skip, not the end
     for k, i in tqdm(picks, desc="inspect", unit="frame"):
-        frame = sequences[k][i]
-        per_frame.append(inspect_frame(ctx, sequences[k], frame, grid))
+        try:
+            frame = sequences[k][i]
+            per_frame.append(inspect_frame(ctx, sequences[k], frame, grid))
+        except (DataError, OSError) as e:
+            skipped[sequences[k].key(i)] = str(e)
+            log.warning("inspect: frame %s skipped: %s", sequences[k].key(i), e)
     n_sheet = int(icfg.contact_sheet)
     if n_sheet > 0:
         for k, i in ctx.limit(select_frames(sequences, n_sheet, None)):
-            frame = sequences[k][i]
+            try:
+                frame = sequences[k][i]
+            except (DataError, OSError) as e:
+                skipped.setdefault(sequences[k].key(i), str(e))
+                continue
             if frame.gt is not None:
                 gt_tiles.append(overlay_gt(frame.image, frame.gt))
                 gt_titles.append(f"{frame.sequence} / {frame.frame_id}")
@@ -174,7 +188,12 @@ def run_inspect(ctx: RunContext) -> dict[str, float]:
         "data/frames": float(n_frames),
         "data/frames_with_pose": float(sum(int(s.pose_valid.sum()) for s in sequences)),
         "data/inspected_frames": float(len(per_frame)),
+        "data/skipped_frames": float(len(skipped)),
     }
+    if skipped:
+        atomic_write_text(ctx.out_dir / "inspect_skipped.json", json.dumps(skipped, indent=2))
+        log.warning("inspect: %d frame(s) skipped for data errors, listed in %s", len(skipped),
+                    ctx.out_dir / "inspect_skipped.json")
     if per_frame:
         metrics["data/points_in_view"] = float(np.mean([p["points_in_view"] for p in per_frame]))
         records = sum(p["records"] for p in per_frame)
