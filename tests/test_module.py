@@ -173,6 +173,12 @@ DDP_SCRIPT = textwrap.dedent("""
     w = torch.cat([p.detach().flatten() for p in module.parameters()])
     torch.save(w, f"{{out}}/weights_rank{{trainer.global_rank}}.pt")
     assert trainer.world_size == 2 and trainer.global_step == 2, (trainer.world_size, trainer.global_step)
+    # the datamodule's loader without workers, on each rank: its first augmented image
+    from tests.test_datamodule_seeding import _frames
+    from trav.datasets.datamodule import make_loader
+    assert torch.distributed.is_initialized()
+    first = next(iter(make_loader(_frames(), batch_size=1, shuffle=False, num_workers=0, seed=0)))["image"]
+    torch.save(first, f"{{out}}/augmented_rank{{trainer.global_rank}}.pt")
 """)
 
 
@@ -187,3 +193,8 @@ def test_ddp_two_cpu_processes(tmp_path):
     assert res.returncode == 0, res.stderr[-3000:]
     w0, w1 = (torch.load(tmp_path / f"weights_rank{r}.pt") for r in (0, 1))
     torch.testing.assert_close(w0, w1)  # gradients were all-reduced
+    # with num_workers=0 the ranks augment differently (one seed for all ranks repeated them)
+    a0, a1 = (torch.load(tmp_path / f"augmented_rank{r}.pt") for r in (0, 1))
+    assert not torch.equal(a0, a1)
+    from tests.test_datamodule_seeding import _images
+    assert torch.equal(a0, _images(num_workers=0)[:1])  # rank 0 is the one-process stream

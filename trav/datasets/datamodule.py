@@ -159,12 +159,22 @@ def seed_worker(worker_id: int) -> None:
     mixed in so that ranks do not repeat each other either."""
     info = torch.utils.data.get_worker_info()
     if info is not None and hasattr(info.dataset, "rng"):
-        dist = torch.distributed
-        rank = dist.get_rank() if dist.is_available() and dist.is_initialized() else 0
-        info.dataset.rng = np.random.default_rng([info.seed, rank])
+        info.dataset.rng = np.random.default_rng([info.seed, _rank()])
+
+
+def _rank() -> int:
+    dist = torch.distributed
+    return dist.get_rank() if dist.is_available() and dist.is_initialized() else 0
 
 
 def make_loader(ds: LabelledFrames, *, batch_size: int, shuffle: bool, num_workers: int = 0, seed: int = 0) -> DataLoader:
+    """The DataLoader of ``ds``. With ``num_workers=0`` under DDP, every rank would draw the
+    same augmentations from ``ds.rng`` (one seed for all ranks): ranks above 0 get a stream of
+    their own (``[seed, rank]``); rank 0 and a single process keep ``default_rng(seed)``, so a
+    one-process run is unchanged. With workers, :func:`seed_worker` does the same per worker."""
+    rank = _rank()
+    if num_workers == 0 and rank > 0 and hasattr(ds, "rng"):
+        ds.rng = np.random.default_rng([seed, rank])
     g = torch.Generator()
     g.manual_seed(seed)
     return DataLoader(ds, batch_size=batch_size, shuffle=shuffle, num_workers=num_workers,
