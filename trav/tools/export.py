@@ -4,7 +4,8 @@
     python -m trav.tools.export outputs/.../checkpoints/last.ckpt net.onnx --format onnx
 
 The file maps the network's inputs to logits, ``backend=dense`` LiDAR path, batch 1, at the
-training size:
+training size (ONNX: only that size; TorchScript also runs other sizes, but the network was
+trained at this one):
 
 * ``image``: (1, 3, H, W) float32 RGB, ``(rgb / 255 - mean) / std``;
 * ``lidar``: (1, 5, H, W) float32 ``x, y, z, r, d`` camera-plane LiDAR input (absent for an
