@@ -170,3 +170,26 @@ def test_poses_file_names_the_bad_line(tmp_path, edit, message):
     np.savetxt(poses, rows, fmt="%.6f")
     with pytest.raises(DataError, match=r"poses\.txt: " + message):
         FolderDataset(root=str(root)).sequences("all")
+
+
+def test_same_size_same_mtime_replacement_changes_the_fingerprint(tmp_path):
+    """``cp -p`` / ``rsync -a`` / ``tar``: another scan of the same size with the old mtime. The
+    store's fingerprint must change, or the frame keeps the label made from the old scan."""
+    import os
+    import shutil
+
+    root = write_folder_drive(tmp_path / "d", seqs=("s0",), n_frames=2)
+    seq = FolderDataset(root=str(root)).sequences("all")[0]
+    scan = root / "s0" / "lidar" / "0001.bin"
+    before = seq.fingerprint(1), seq.fingerprint(0)
+    st = scan.stat()
+    other = tmp_path / "other.bin"
+    data = bytearray(scan.read_bytes())
+    data[:4] = b"\x00\x00\x80\x3f"  # x of the first point: 1.0
+    other.write_bytes(bytes(data))
+    os.utime(other, ns=(st.st_atime_ns, st.st_mtime_ns))
+    shutil.copy2(other, tmp_path / "staged.bin")  # what cp -p does: content, then the old times
+    os.replace(tmp_path / "staged.bin", scan)
+    assert scan.stat().st_size == st.st_size and scan.stat().st_mtime_ns == st.st_mtime_ns
+    assert seq.fingerprint(1) != before[0]
+    assert seq.fingerprint(0) == before[1]  # the other frame's files are untouched

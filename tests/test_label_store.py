@@ -88,3 +88,27 @@ def test_killed_run_resumes_with_nothing_lost(tmp_path: Path):
     for key in store.labelled():  # every file is whole
         store.load(key)
     assert not list(frames_dir.parent.rglob("*.tmp"))
+
+
+def test_a_moved_dataset_gets_a_new_store_and_says_so(tmp_path: Path, caplog):
+    labels = tmp_path / "labels"
+    ds = {"name": "folder", "root": "/data/drive", "max_pose_gap_s": 2.0}
+    lab = {"name": "footprint", "tau": 80}
+    with caplog.at_level("INFO", logger="trav.labelers.store"):
+        old = LabelStore.for_config(labels, ds, lab)
+    assert "is new: no labels made with these settings yet" in caplog.text
+    for k in ("a", "b"):
+        old.save(k, _result())
+    LabelStore.for_config(labels, {**ds, "max_pose_gap_s": 5.0}, lab)  # another setting: no hint
+    caplog.clear()
+    with caplog.at_level("INFO", logger="trav.labelers.store"):
+        LabelStore.for_config(labels, ds, lab)  # the same store again: nothing is new
+        assert caplog.text == ""
+        moved = LabelStore.for_config(labels, {**ds, "root": "/mnt/usb/drive"}, lab)
+    warn = [r.getMessage() for r in caplog.records if r.levelname == "WARNING"]
+    assert len(warn) == 1 and moved.root != old.root
+    assert f"{old.root.name} holds 2 labels of the same drive and labeler at dataset.root=/data/drive" in warn[0]
+    caplog.clear()
+    with caplog.at_level("INFO", logger="trav.labelers.store"):  # another labeler: not the same store moved
+        LabelStore.for_config(labels, {**ds, "root": "/elsewhere"}, {**lab, "tau": 70})
+    assert not [r for r in caplog.records if r.levelname == "WARNING"]

@@ -320,16 +320,21 @@ def remove_stale_tmp(folder: str | Path, older_than_s: float = 600.0) -> int:
 
 
 def file_fingerprint(paths) -> str:
-    """A short hash of the names, sizes and modification times of ``paths`` (a missing file
-    counts as size and mtime -1): cheap (one ``stat`` each) and changed by any edit, copy
-    or replacement of a file. Returns 16 hex characters."""
+    """A short hash of the names, sizes, modification and status-change times and inodes of
+    ``paths`` (a missing file counts as -1 for each): one ``stat`` per file, and changed by any
+    edit, copy or replacement of a file, also one that keeps its size and mtime (``cp -p``,
+    ``rsync -a`` and ``tar`` restore the mtime, but the new file has a new inode and a ctime of
+    now, which no user tool can set back). A ``chmod`` or ``chown`` changes the ctime too and
+    so relabels the frame: a needless relabel, never a stale label. Reading the files' content
+    instead would cost a pass over the drive's data on every run (``bench/fingerprint.py``).
+    Returns 16 hex characters."""
     import hashlib
 
     parts = []
     for p in paths:
         try:
             st = os.stat(p)
-            parts.append(f"{p}|{st.st_size}|{st.st_mtime_ns}")
+            parts.append(f"{p}|{st.st_size}|{st.st_mtime_ns}|{st.st_ctime_ns}|{st.st_ino}")
         except FileNotFoundError:
-            parts.append(f"{p}|-1|-1")
+            parts.append(f"{p}|-1|-1|-1|-1")
     return hashlib.sha1("\n".join(parts).encode()).hexdigest()[:16]

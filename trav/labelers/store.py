@@ -11,9 +11,12 @@ Layout (``<labels_dir>/<dataset>-<labeler>-<hash>/``)::
     manifest.json          summary rebuilt from the two folders every few frames and at the end
 
 The folder name hashes the settings that change labels; each frame's file also records the
-fingerprint of its input files (:meth:`trav.data.Sequence.fingerprint`: sizes and mtimes of
-image, scan, calibration, frame list, poses), so an edited poses.txt or a replaced scan makes
-the frame's label stale and it is relabelled. :meth:`LabelStore.status` opens each ``.npz``'s
+fingerprint of its input files (:meth:`trav.data.Sequence.fingerprint`: sizes, mtimes, ctimes
+and inodes of image, scan, calibration, frame list, poses), so an edited poses.txt or a
+replaced scan (also one that keeps its size and mtime, as ``cp -p`` makes it) makes the
+frame's label stale and it is relabelled. The folder name includes ``dataset.root`` (an
+absolute path): a moved dataset gets a new store, and the first run says so, naming the old
+store. :meth:`LabelStore.status` opens each ``.npz``'s
 index, so a partial or corrupt file counts as "not done", never as "ok".
 
 Every file is written to a temporary name, fsync'ed and renamed, so a killed run leaves either
@@ -26,6 +29,7 @@ from __future__ import annotations
 import hashlib
 import io
 import json
+import logging
 import zipfile
 from pathlib import Path
 
@@ -41,8 +45,32 @@ FINGERPRINT = "input_fingerprint"
 # a skip reason starting with this is a bad input file (the rest names the file)
 DATA_ERROR = "data error"
 
+log = logging.getLogger("trav.labelers.store")
+
 # debug arrays larger than this many elements are not stored (candidate masks stay in figures)
 MAX_DEBUG_ELEMENTS = 20_000
+
+
+def _same_but_root(labels_dir: Path, name: str, record: dict) -> tuple[Path, int, str] | None:
+    """Another store in ``labels_dir`` whose config differs from ``record`` only in
+    ``dataset.root``: ``(its folder, its label count, its root)``, the one with most labels."""
+    best = None
+    for cfg_file in labels_dir.glob("*/config.json"):
+        if cfg_file.parent.name == name:
+            continue
+        try:
+            other = json.loads(cfg_file.read_text())
+        except (OSError, ValueError):
+            continue
+        a, b = dict(other.get("dataset") or {}), dict(record.get("dataset") or {})
+        if a.pop("root", None) == b.pop("root", None) or a != b:
+            continue
+        if {k: v for k, v in other.items() if k != "dataset"} != {k: v for k, v in record.items() if k != "dataset"}:
+            continue
+        n = sum(1 for _ in (cfg_file.parent / "frames").glob("*.npz"))
+        if best is None or n > best[1]:
+            best = (cfg_file.parent, n, str(other["dataset"].get("root")))
+    return best
 
 
 def config_hash(*parts: dict) -> str:
@@ -66,10 +94,21 @@ class LabelStore:
         """The store keyed by a hash of the labeler config (with its backends) and dataset."""
         h = config_hash(dataset_cfg, labeler_cfg, extra or {})
         name = f"{dataset_cfg.get('name', 'dataset')}-{labeler_cfg.get('name', 'labeler')}-{h}"
+        new = not (Path(labels_dir) / name / "config.json").is_file()
         store = cls(Path(labels_dir) / name)
         cfg_file = store.root / "config.json"
-        if not cfg_file.is_file():
-            atomic_write_text(cfg_file, json.dumps({"dataset": dataset_cfg, "labeler": labeler_cfg, **(extra or {})}, indent=2, default=str))
+        if new:
+            record = {"dataset": dataset_cfg, "labeler": labeler_cfg, **(extra or {})}
+            atomic_write_text(cfg_file, json.dumps(record, indent=2, default=str))
+            log.info("label store %s is new: no labels made with these settings yet (the store is "
+                     "keyed on the labeler's and the dataset's settings)", store.root)
+            moved = _same_but_root(Path(labels_dir), name, json.loads(json.dumps(record, default=str)))
+            if moved is not None:
+                log.warning("label store %s is new because dataset.root changed: %s holds %d labels of "
+                            "the same drive and labeler at dataset.root=%s. Labels are keyed on the "
+                            "root's absolute path, so a moved dataset is labelled again; to keep "
+                            "the old labels, use the old path (a symlink there works)", store.root.name,
+                            moved[0].name, moved[1], moved[2])
         return store
 
     def frame_path(self, key: str) -> Path:
