@@ -354,12 +354,42 @@ def test_cli_reports_errors_and_refuses_overwrite(tmp_path, capsys):
     bag = write_bag(tmp_path / "d.bag", scene, 1)
     args = [str(bag), str(tmp_path / "root"), "--image-topic", "/camera/image", "--cloud-topic", "/nope",
             "--odom-topic", "/odom", "--camera-info-topic", "/camera/info", "--no-progress"]
-    assert main(args) == 2
-    assert "'/nope' is not in the bag" in capsys.readouterr().err
+    assert main(args) == 1
+    err = capsys.readouterr().err
+    assert err.startswith("trav: error: ") and "'/nope' is not in the bag" in err and len(err.splitlines()) == 1
     args[args.index("/nope")] = "/lidar"
     assert main(args) == 0
-    assert main(args) == 2 and "--overwrite" in capsys.readouterr().err
+    assert main(args) == 1 and "--overwrite" in capsys.readouterr().err
     assert main(args + ["--overwrite"]) == 0
+
+
+@pytest.mark.parametrize("ros", [1, 2])
+def test_truncated_or_malformed_bag_is_one_line(tmp_path, capsys, ros):
+    """A ROS 1 bag cut mid-file, a ROS 2 database with garbage in it: one line naming the bag."""
+    scene = Scene()
+    bag = write_bag(tmp_path / ("d.bag" if ros == 1 else "d"), scene, ros)
+    if ros == 1:
+        data = bag.read_bytes()
+        bag.write_bytes(data[: len(data) // 2])
+    else:
+        db = next(bag.glob("*.db3"))
+        db.write_bytes(b"SQLite format 3\x00" + b"\xff" * 4096)
+    args = [str(bag), str(tmp_path / "root"), "--image-topic", "/camera/image", "--cloud-topic", "/lidar",
+            "--odom-topic", "/odom", "--camera-info-topic", "/camera/info", "--no-progress"]
+    assert main(args) == 1
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and err.startswith(f"trav: error: {bag}"), err
+    assert "Traceback" not in err
+
+
+def test_bag_without_tf_static_names_the_extrinsic_option(tmp_path, capsys):
+    scene = Scene(seed=4)
+    bag = write_bag(tmp_path / "drive.bag", scene, 1, skip=("/tf_static",))
+    args = [str(bag), str(tmp_path / "root"), "--image-topic", "/camera/image", "--cloud-topic", "/lidar",
+            "--odom-topic", "/odom", "--camera-info-topic", "/camera/info", "--no-progress"]
+    assert main(args) == 1
+    err = capsys.readouterr().err
+    assert "no chain of transforms from 'velodyne' to 'camera_optical'" in err and "pass --extrinsic YAML" in err
 
 
 def test_pointcloud2_organised_padded_big_endian():

@@ -14,10 +14,11 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+from trav.errors import TravError
 from trav.io import drop_no_returns
 
 
-class BagImportError(ValueError):
+class BagImportError(TravError, ValueError):
     """The bag cannot be imported as asked. The message names the topic, frame or file and
     says what is wrong (and, where it helps, what the bag has instead)."""
 

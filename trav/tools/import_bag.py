@@ -21,9 +21,12 @@ image's).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import logging
 import shutil
+import sqlite3
+import struct
 import sys
 from collections.abc import Sequence as Seq
 from dataclasses import asdict, dataclass, field
@@ -35,6 +38,7 @@ from tqdm import tqdm
 
 from trav.data import Calib, Trajectory
 from trav.datasets.folder import write_calib_yaml
+from trav.errors import TravError, one_line
 from trav.io import atomic_write_bytes, atomic_write_text, write_png, write_scan
 from trav.tools.bag_calib import load_extrinsic_yaml, load_intrinsics_yaml, load_transform_yaml
 from trav.tools.bag_messages import BagImportError, pointcloud2_to_points
@@ -118,7 +122,7 @@ def import_bag(bags: Seq[str | Path], out: str | Path, *, image_topic: str, clou
             raise BagImportError(f"{seq_dir} exists and is not empty; pass --overwrite to replace it")
         shutil.rmtree(seq_dir)
     reader = open_bag(bags)
-    with reader:
+    with reading(reader, bags):
         scan = scan_bag(reader, image_topic=image_topic, cloud_topic=cloud_topic, odom_topic=odom_topic,
                         camera_info_topic=camera_info_topic, read_tf=tf_frames is not None,
                         rectified=rectified, intensity_scale=intensity_scale, progress=progress)
@@ -140,7 +144,7 @@ def import_bag(bags: Seq[str | Path], out: str | Path, *, image_topic: str, clou
         valid = check_overlap(frame_t, traj, source) if traj is not None else np.zeros(len(frame_t), bool)
         empty = _write_frames(reader, scan, seq_dir, ci, ii, calib, T_lidar_cloud, intensity_scale, progress)
     keep = ~np.isin(np.arange(len(ci)), empty)
-    for k in empty:  # the folder reader refuses a scan without points: drop the whole frame
+    for k in empty:  # a frame without a LiDAR point cannot be labelled: drop the whole frame
         for p in (seq_dir / "images").glob(f"{k:06d}.*"):
             p.unlink()
         (seq_dir / "lidar" / f"{k:06d}.bin").unlink(missing_ok=True)
@@ -167,6 +171,24 @@ def import_bag(bags: Seq[str | Path], out: str | Path, *, image_topic: str, clou
     return report
 
 
+@contextlib.contextmanager
+def reading(reader, bags):
+    """``with reader:`` where rosbags' own errors while opening or reading (a truncated ROS 1
+    bag, a malformed ROS 2 database) become one :class:`BagImportError` naming the bag."""
+    from rosbags.highlevel import AnyReaderError
+    from rosbags.rosbag1 import ReaderError as Ros1Error
+    from rosbags.rosbag2 import ReaderError as Ros2Error
+
+    names = ", ".join(str(b) for b in bags)
+    try:
+        with reader:
+            yield reader
+    except (AnyReaderError, Ros1Error, Ros2Error, EOFError, sqlite3.DatabaseError, struct.error) as e:
+        raise BagImportError(f"{names}: cannot read the bag ({type(e).__name__}: {str(e)[:160]}); it is "
+                             "truncated or corrupt: re-copy it, or repair it (ROS 1: rosbag reindex; "
+                             "ROS 2: ros2 bag reindex)") from None
+
+
 def _calib(scan, intrinsics, extrinsic, cam_frame: str, lidar_frame: str, lidar_height) -> Calib:
     K, dist, size, model = scan.camera_info if intrinsics is None else load_intrinsics_yaml(intrinsics)
     if tuple(size) != tuple(scan.image_size):
@@ -177,7 +199,11 @@ def _calib(scan, intrinsics, extrinsic, cam_frame: str, lidar_frame: str, lidar_
     if extrinsic is not None:
         T = load_extrinsic_yaml(extrinsic)
     else:
-        T = scan.tf.static_transform(cam_frame, lidar_frame, "camera-LiDAR extrinsic (/tf_static)")
+        try:
+            T = scan.tf.static_transform(cam_frame, lidar_frame, "camera-LiDAR extrinsic (/tf_static)")
+        except BagImportError as e:  # a bag without /tf_static: say how to give the extrinsic
+            raise BagImportError(f"{e}; pass --extrinsic YAML (T_cam_lidar, LiDAR -> camera optical) or "
+                                 "--extrinsic-frames CAM LIDAR of frames the bag has") from None
         if "optical" not in cam_frame:
             log.warning("camera frame %r is not a ROS *_optical_frame; T_cam_lidar must map into the "
                         "optical frame (x right, y down, z forward): pass --extrinsic-frames", cam_frame)
@@ -294,9 +320,9 @@ def main(argv: Seq[str] | None = None) -> int:
             frame_stamp=args.frame_stamp, intensity_scale=args.intensity_scale, rectified=args.rectified,
             base_frame=args.base_frame, base_lidar=args.base_lidar, lidar_height=args.lidar_height, overwrite=args.overwrite,
             progress=not args.no_progress)
-    except BagImportError as e:
-        print(f"import_bag: error: {e}", file=sys.stderr)
-        return 2
+    except TravError as e:  # the bag's or an output's problem: one line, as trav.run prints it
+        print(f"trav: error: {one_line(str(e))}", file=sys.stderr)
+        return 1
     print(report.summary())
     print(f"check it: python -m trav.run dataset=folder dataset.root={args.out} stages=[inspect]")
     return 0
