@@ -7,8 +7,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from experiments.runs import ESTIMATION_ORDER, NoRunsError, _natural, _order
 from experiments.spread import cell, group_rows, mark_best, spread_note
-from experiments.tables import ESTIMATION_ORDER, NoRunsError, _natural, _order
 
 
 def _class_gt(run_dir: str) -> dict[str, str]:

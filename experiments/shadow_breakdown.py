@@ -94,8 +94,8 @@ def run_rates(run_dir: Path, cache: dict) -> dict[str, float]:
 def breakdown(sweep_dir: Path) -> str:
     from tqdm import tqdm
 
+    from experiments.runs import ESTIMATION_ORDER, _order, collect
     from experiments.spread import cell, group_rows, mark_best, spread_note
-    from experiments.tables import ESTIMATION_ORDER, _order, collect
 
     runs = [r for r in collect(sweep_dir) if "eval/threshold" in r["metrics"]
             and (Path(r["dir"]) / "checkpoints" / "last.ckpt").is_file()]

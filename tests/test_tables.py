@@ -206,3 +206,16 @@ def test_real_multirun_ends_with_the_table(tmp_path: Path):
     assert list(t) == ["evaa", "ours"]
     m = json.loads((sweep / "1_ours" / "metrics.json").read_text())
     assert t["ours"][0].strip("*") == f"{100 * m['label/iou']:.1f}"
+
+
+def test_fast_dev_run_runs_are_left_out_with_a_note(tmp_path: Path, caplog):
+    fake_run(tmp_path / "0_ours", metrics=lab(0.8, 0.9, 0.9, 0.9))
+    fake_run(tmp_path / "1_smoke", labeler={"name": "evaa"}, metrics={**lab(0.1, 0.2, 0.2, 0.2), "run/fast_dev_run": 1.0})
+    with caplog.at_level("WARNING", logger="experiments.tables"):
+        rows = collect(tmp_path)
+    assert [r["labeling_method"] for r in rows] == ["ours"]
+    assert "1 trainer.fast_dev_run run(s) left out of the tables" in caplog.text and "1_smoke" in caplog.text
+    only = tmp_path / "only"
+    fake_run(only / "0", metrics={**lab(0.1, 0.2, 0.2, 0.2), "run/fast_dev_run": 1.0})
+    with pytest.raises(NoRunsError, match=r"only 1 trainer\.fast_dev_run run\(s\), left out"):
+        collect(only)
