@@ -57,6 +57,12 @@ def test_help_cfg_and_config_errors_import_no_torch(tmp_path: Path):
     r = _probe("trav.run", "dataset=folde", cwd=tmp_path)
     assert r.returncode == 1 and "dataset=folde: no such option (did you mean folder?)" in r.stderr
     assert not _torch_imported(r)
+    # --cfg job refuses a '+key' that a run refuses (it never reaches the run's check)
+    r = _probe("trav.run", "--cfg", "job", "+train.epoch=3", cwd=tmp_path)
+    assert r.returncode == 1 and "trav: error: +train.epoch=3: train.epoch is not a trav setting" in r.stderr
+    assert "train:" not in r.stdout and not _torch_imported(r)
+    r = _probe("trav.run", "--cfg", "job", "+trainer.limit_train_batches=2", cwd=tmp_path)
+    assert r.returncode == 0 and "limit_train_batches: 2" in r.stdout
 
 
 def test_tables_and_import_bag_clis_import_no_torch(tmp_path: Path):

@@ -228,6 +228,25 @@ def _exit_with(line: str) -> None:
     sys.exit(1)
 
 
+def _check_config_print(argv: list[str]) -> None:
+    """``--cfg job`` (``-c``) prints the config without running, so :func:`main`'s check of
+    ``+key=value`` never runs: a ``+train.epoch=3`` that a run refuses would print as if it
+    were a setting. Check the added keys here first (no torch is imported)."""
+    if not any(a in ("--cfg", "-c") or a.startswith("--cfg=") for a in argv):
+        return
+    overrides = [a for a in argv if not a.startswith("-") and "=" in a and not a.lstrip("+~").startswith("hydra")]
+    if not any(o.startswith("+") and not o.startswith("++") for o in overrides):
+        return
+    from hydra import compose, initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
+
+    GlobalHydra.instance().clear()
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        cfg = compose(config_name="config", overrides=overrides)
+    GlobalHydra.instance().clear()
+    check_added_keys(cfg, overrides)
+
+
 def cli(argv: list[str] | None = None) -> None:
     """``python -m trav.run``: Hydra's CLI, with trav's errors as one line on stderr and exit
     status 1 (``HYDRA_FULL_ERROR=1`` shows the traceback). Other exceptions keep theirs."""
@@ -235,6 +254,7 @@ def cli(argv: list[str] | None = None) -> None:
     user_full = os.environ.setdefault(USER_FULL_ERROR, os.environ.get("HYDRA_FULL_ERROR", "0"))
     os.environ["HYDRA_FULL_ERROR"] = "1"  # Hydra re-raises; trav prints
     try:
+        _check_config_print(argv)
         main()
     except BrokenPipeError:  # `--help | head`: the reader left; no traceback for that
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
