@@ -196,6 +196,7 @@ LABELERS.lazy("ours", "trav.labelers.ours:OursLabeler")
 LABELERS.lazy("ralcf", "trav.labelers.ralcf:RalcfLabeler")
 
 SEGMENTERS.lazy("opencv", "trav.vision.weightfree:OpenCVSegmenter")
+SEGMENTERS.lazy("oracle", "trav.vision.oracle:OracleSegmenter")
 SEGMENTERS.lazy("sam", "trav.vision.sam:SamSegmenter")
 
 FEATURES.lazy("dinov2", "trav.vision.features:DinoV2Features")

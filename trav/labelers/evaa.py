@@ -55,7 +55,7 @@ class EvaaLabeler(Labeler):
                                  min_travel=self.min_travel)
         fp = footprint_in_image(frame, traj, h=fpc.height_for(frame.calib), r=fpc.radius,
                                 min_pixels=self.min_footprint_px)
-        self.segmenter.set_image(frame.image)
+        self.segmenter.set_frame(frame)
         pos = fps_prompts(mask_pixels(fp), self.num_prompts)
         cand = self.segmenter.predict(pos, None, multimask=self.multimask)
         chosen = int(np.argmax(cand.scores))

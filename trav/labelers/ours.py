@@ -139,7 +139,7 @@ class OursLabeler(Labeler):
         t = np.asarray(geo["t_geo"])[proj.valid]
 
         K = self.num_prompts
-        self.segmenter.set_image(frame.image)  # once: both SAM calls reuse the encoding
+        self.segmenter.set_frame(frame)  # once: both SAM calls reuse the encoding
         fp_prompts = fps_prompts(mask_pixels(fp), K)
         cand_fp = self.segmenter.predict(fp_prompts, None, multimask=self.multimask)
         sam_fp = cand_fp.masks[int(np.argmax(cand_fp.scores))]

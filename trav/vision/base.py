@@ -4,6 +4,7 @@
 masks from point prompts as many times as the labeler likes::
 
     seg.set_image(image)                        # (H, W, 3) uint8 RGB; the expensive pass
+    seg.set_frame(frame)                        # the same from a Frame (what labelers call)
     cand = seg.predict(pos_uv, neg_uv)          # cheap; call it once per prompt set
     cand.masks   # (M, H, W) bool     candidate masks at image resolution (M = 3 with multimask)
     cand.scores  # (M,)      float32  the segmenter's own quality estimate (SAM: predicted IoU)
@@ -134,6 +135,11 @@ class PromptableSegmenter(ABC):
         self._image = image.copy()
         self.image_passes += 1
         self._encode(image)
+
+    def set_frame(self, frame) -> None:
+        """:meth:`set_image` of a :class:`~trav.data.Frame`'s image; a segmenter that reads
+        more of the frame (the oracle reads its class image) overrides this. Labelers call it."""
+        self.set_image(frame.image)
 
     def predict(self, pos_xy, neg_xy=None, *, multimask: bool = True) -> Candidates:
         """Candidates from positive ``pos_xy`` (P, 2) and negative ``neg_xy`` (Q, 2) pixel
