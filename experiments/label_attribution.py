@@ -1,0 +1,215 @@
+"""Which step of ``labeler=ours`` loses a traversable pixel, or adds an obstacle pixel?
+
+``python -m experiments.label_attribution RUN_OR_SWEEP_DIR [--frames N] [--split train]``
+
+For each run dir (a ``trav.run`` output with ``config.yaml``; a sweep dir: each of its runs),
+the run's labeler is rebuilt from its config and relabels up to ``--frames`` frames of the
+split (spread over it), in memory, and every pixel the label gets wrong is attributed to a step
+of the paper's pipeline (Sec. III-A), in its order:
+
+===============  ==========================================================================
+step             a pixel is "in" after this step when ...
+===============  ==========================================================================
+``sam_fp``       it lies in the footprint-prompted SAM mask (the highest-scored candidate)
+``sim``          it lies in the similarity mask (M_DINO)
+``m_sem``        it lies in M_sem (the paper's rule combining the two)
+``p_pos``        its region (a connected component of the class image) holds a P+ prompt
+``p_neg``        its region holds a P+ prompt and no P- prompt
+``final_sam``    it lies in any candidate of the final (refined-prompt) SAM call
+``retrieval``    it lies in the retrieved candidate (the label)
+===============  ==========================================================================
+
+A GT-traversable pixel the label misses is attributed to the step right after the last step
+at which it was still in: the step that lost it for good (``sam_fp`` when it was never in). A
+GT-obstacle pixel the label includes, to the step right after the last step at which it was
+still out: the step that added it for good (``sam_fp`` when it was never out). Without refined
+prompts (``ablation=wo_rp``) the final call is the footprint call, so its steps ``p_pos`` /
+``p_neg`` still describe the prompts it would have had.
+
+Writes ``<run>/attribution/attribution.md`` (a table per class: the share of its pixels lost
+or added by each step) and ``<run>/attribution/attr_<frame>.png`` (the image; lost pixels
+coloured by step). It relabels, so it takes the labeler's time per frame (no store is read or
+written). RALCF's steps are not attributed yet.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+from pathlib import Path
+
+import numpy as np
+
+log = logging.getLogger("experiments.label_attribution")
+
+STEPS = ("sam_fp", "sim", "m_sem", "p_pos", "p_neg", "final_sam", "retrieval")
+COLOURS = {"sam_fp": (230, 25, 75), "sim": (245, 130, 48), "m_sem": (255, 225, 25), "p_pos": (60, 180, 75),
+           "p_neg": (0, 130, 200), "final_sam": (145, 30, 180), "retrieval": (240, 50, 230)}
+
+
+def _regions(classes: np.ndarray | None, gt: np.ndarray) -> np.ndarray:
+    from trav.vision.oracle import class_regions
+
+    return class_regions(classes if classes is not None else gt.astype(np.int32))[0]
+
+
+def _region_has(regions: np.ndarray, uv: np.ndarray) -> np.ndarray:
+    """(H, W) bool: the pixel's region holds at least one of the points ``uv`` (K, 2)."""
+    if len(uv) == 0:
+        return np.zeros(regions.shape, bool)
+    H, W = regions.shape
+    u = np.clip(np.rint(uv[:, 0]).astype(np.int64), 0, W - 1)
+    v = np.clip(np.rint(uv[:, 1]).astype(np.int64), 0, H - 1)
+    return np.isin(regions, np.unique(regions[v, u]))
+
+
+def step_masks(debug: dict, regions: np.ndarray) -> np.ndarray:
+    """(7, H, W) bool: per :data:`STEPS`, whether each pixel is "in" after that step (module
+    docstring), from an ``ours`` label's debug dict (``sam_fp_mask``, ``sim_mask``,
+    ``sem_mask``, ``pos_prompts``, ``neg_prompts``, ``candidates``, ``chosen``)."""
+    cands = np.asarray(debug["candidates"], bool)
+    has_pos = _region_has(regions, np.asarray(debug["pos_prompts"]).reshape(-1, 2))
+    has_neg = _region_has(regions, np.asarray(debug["neg_prompts"]).reshape(-1, 2))
+    return np.stack([
+        np.asarray(debug["sam_fp_mask"], bool),
+        np.asarray(debug["sim_mask"], bool),
+        np.asarray(debug["sem_mask"], bool),
+        has_pos,
+        has_pos & ~has_neg,  # a negative takes out what the positives brought in
+        cands.any(axis=0),
+        cands[int(debug["chosen"])],
+    ])
+
+
+def attribute(gt: np.ndarray, label: np.ndarray, inside: np.ndarray) -> np.ndarray:
+    """(H, W) int8 per pixel: the index in :data:`STEPS` of the step that lost (GT 1, label
+    0) or added (GT 0, label 1) it for good, -1 where the label is right or GT is 255.
+
+    Args:
+        gt: (H, W) uint8 1 / 0 / 255. label: (H, W) uint8 1 / 0. inside: :func:`step_masks`.
+    """
+    n = len(inside)
+    wrong_in = (gt == 1) & (label == 0)   # missed: the step after the last step it was in
+    wrong_out = (gt == 0) & (label == 1)  # added: the step after the last step it was out
+    idx = np.arange(n)[:, None, None]
+    last_in = np.where(inside, idx, -1).max(axis=0)
+    last_out = np.where(~inside, idx, -1).max(axis=0)
+    out = np.full(gt.shape, -1, np.int8)
+    out[wrong_in] = np.minimum(last_in[wrong_in] + 1, n - 1)
+    out[wrong_out] = np.minimum(last_out[wrong_out] + 1, n - 1)
+    return out
+
+
+def class_table(records: list[tuple[np.ndarray, np.ndarray, np.ndarray]], names: dict[int, str]) -> str:
+    """Markdown: per class, its pixels (GT not ignored), % lost or added by each step.
+
+    ``records``: per frame ``(classes (H, W), gt (H, W), attribution (H, W))``."""
+    rows = {}
+    for classes, gt, att in records:
+        for c in np.unique(classes):
+            m = (classes == c) & (gt != 255)
+            if not m.any():
+                continue
+            r = rows.setdefault(int(c), {"n": 0, "trav": 0, **{s: 0 for s in STEPS}})
+            r["n"] += int(m.sum())
+            r["trav"] += int((m & (gt == 1)).sum())
+            for k, s in enumerate(STEPS):
+                r[s] += int((m & (att == k)).sum())
+    head = "| class | GT | pixels | wrong | " + " | ".join(STEPS) + " |"
+    lines = [head, "|" + "---|" * (4 + len(STEPS))]
+    for c, r in sorted(rows.items(), key=lambda kv: -kv[1]["n"]):
+        kind = "traversable (lost)" if r["trav"] * 2 >= r["n"] else "obstacle (added)"
+        wrong = sum(r[s] for s in STEPS)
+        cells = [f"{100 * r[s] / r['n']:.1f}" if r[s] else "" for s in STEPS]
+        lines.append(f"| {names.get(c, str(c))} | {kind} | {r['n']} | {100 * wrong / r['n']:.1f} | "
+                     + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def figure(image: np.ndarray, att: np.ndarray, path: Path, title: str) -> None:
+    from trav.viz import save_figure
+
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Patch
+
+    over = image.astype(np.float32) * 0.45
+    for k, s in enumerate(STEPS):
+        over[att == k] = COLOURS[s]
+    fig, ax = plt.subplots(1, 2, figsize=(10, 3.4))
+    ax[0].imshow(image)
+    ax[0].set_title("image")
+    ax[1].imshow(over.astype(np.uint8))
+    ax[1].set_title("wrong pixels by the step that lost / added them")
+    for a in ax:
+        a.axis("off")
+    ax[1].legend(handles=[Patch(color=np.array(COLOURS[s]) / 255, label=s) for s in STEPS],
+                 loc="center left", bbox_to_anchor=(1.0, 0.5), fontsize=7)
+    fig.suptitle(title)
+    save_figure(fig, path)
+
+
+def attribute_run(run_dir: Path, frames: int = 12, split: str = "train") -> Path:
+    """Relabel ``frames`` frames of ``run_dir``'s config and write its attribution; returns
+    the markdown file."""
+    from omegaconf import OmegaConf
+
+    from trav.labelers.base import SkipFrame
+    from trav.stages.context import RunContext
+    from trav.stages.label import build_labeler
+
+    cfg = OmegaConf.load(run_dir / "config.yaml")
+    if str(cfg.labeler.name) != "ours":
+        raise SystemExit(f"{run_dir}: labeler={cfg.labeler.name}: only labeler=ours is attributed so far")
+    out = run_dir / "attribution"
+    out.mkdir(exist_ok=True)
+    ctx = RunContext(cfg, out)
+    labeler = build_labeler(ctx)
+    seqs = ctx.dataset.sequences(split)
+    index = [(k, i) for k, s in enumerate(seqs) for i in range(len(s))]
+    picks = [index[j] for j in np.linspace(0, len(index) - 1, min(frames, len(index))).round().astype(int)]
+    names = {int(k): str(v) for k, v in (seqs[0].meta.get("class_names") or {}).items()}
+    records = []
+    for n, (k, i) in enumerate(picks):
+        frame = seqs[k][i]
+        if frame.gt is None:
+            continue
+        try:
+            res = labeler.label(seqs[k], frame)
+        except SkipFrame as e:
+            log.info("%s skipped: %s", frame.key, e)
+            continue
+        classes = frame.pixel_classes if frame.pixel_classes is not None else frame.gt.astype(np.int32)
+        att = attribute(frame.gt, res.dense, step_masks(res.debug, _regions(frame.pixel_classes, frame.gt)))
+        records.append((classes, frame.gt, att))
+        if n < 4:
+            figure(frame.image, att, out / f"attr_{frame.key}.png", f"{run_dir.name}: {frame.key}")
+    seg = cfg.get("segmenter", {}).get("name", "?")
+    md = (f"**Label attribution**, {run_dir} (labeler=ours, segmenter={seg}, {len(records)} frames of "
+          f"{split}): per class, % of its pixels that the label gets wrong, split by the step that lost "
+          "(traversable classes) or added (obstacle classes) them (experiments/label_attribution.py).\n\n"
+          + class_table(records, names) + "\n")
+    (out / "attribution.md").write_text(md)
+    print(md)
+    return out / "attribution.md"
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m experiments.label_attribution", description=__doc__.split("\n\n")[0])
+    ap.add_argument("path", type=Path, help="a run dir (config.yaml) or a sweep dir of runs")
+    ap.add_argument("--frames", type=int, default=12, help="frames per run, spread over the split")
+    ap.add_argument("--split", default="train", help="the split to relabel (the labeled one)")
+    a = ap.parse_args(argv)
+    logging.basicConfig(level=logging.WARNING)
+    runs = [a.path] if (a.path / "config.yaml").is_file() else sorted(
+        p.parent for p in a.path.rglob("config.yaml") if p.parent.name != ".hydra")
+    if not runs:
+        print(f"trav: error: {a.path}: no run dir (config.yaml) there", file=sys.stderr)
+        return 1
+    for r in runs:
+        attribute_run(r, a.frames, a.split)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
