@@ -128,10 +128,10 @@ def class_table(records: list[tuple[np.ndarray, np.ndarray, np.ndarray]], names:
 
 
 def figure(image: np.ndarray, att: np.ndarray, path: Path, title: str) -> None:
-    from trav.viz import save_figure
-
     import matplotlib.pyplot as plt
     from matplotlib.patches import Patch
+
+    from trav.viz import save_figure
 
     over = image.astype(np.float32) * 0.45
     for k, s in enumerate(STEPS):
