@@ -31,6 +31,10 @@ seed: 0             # drives network init and data order (the labels do not depe
 # once and shared through the label store, whose key holds no seed.
 table:
   seeds: 1
+  # world seeds (dataset.seed) 0..dev_world_seeds-1 may appear in reported tables; the labeler's
+  # knobs are chosen on dev worlds of seed dev_world_seeds or more (python -m experiments.tune_labeler),
+  # which refuses any lower seed: no knob is tuned on a world a table scores (issue 22)
+  dev_world_seeds: 100
 
 # Intra-op CPU threads per process (torch/OpenMP/MKL). auto: an exported OMP_NUM_THREADS, else
 # the cores this process may use (os.sched_getaffinity) divided among the processes trav starts
