@@ -31,6 +31,8 @@ seed: 0             # drives network init and data order (the labels do not depe
 # once and shared through the label store, whose key holds no seed.
 table:
   seeds: 1
+  world_seed: 0            # the synthetic world's seed (dataset.seed); a table sweep sets it to ${seed},
+                           # so table.seeds=N varies the world and the network together (issue 22)
   # world seeds (dataset.seed) 0..dev_world_seeds-1 may appear in reported tables; the labeler's
   # knobs are chosen on dev worlds of seed dev_world_seeds or more (python -m experiments.tune_labeler),
   # which refuses any lower seed: no knob is tuned on a world a table scores (issue 22)

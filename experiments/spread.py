@@ -4,7 +4,8 @@ and the rule that decides which value of a column is bold.
 A *row* of a table is every finished run with the same dataset and method name. Runs whose
 numbers are identical count once (the labels of a sweep's jobs come from one shared label
 store, so the seeds of a labeling run repeat one measurement, they do not sample it); the
-remaining runs are grouped by their config without ``seed`` (and ``paths.*``, ``table.*``):
+remaining runs are grouped by their config without ``seed`` and ``dataset.seed`` (a table
+sweep ties the synthetic world's seed to the run's) (and ``paths.*``, ``table.*``):
 each group is one row, averaged over its ``n`` runs (sample std, ``ddof=1``).
 
 The tie rule (:func:`mark_best`): a column's best mean is bold only where it beats the
@@ -21,6 +22,9 @@ from dataclasses import dataclass, field
 
 #: config key prefixes that never tell two rows apart (and ``seed``: what a row averages over)
 IGNORED_PREFIXES = ("paths.", "table.")
+#: keys a row averages over: the run's seed and the synthetic world's, which a table sweep ties
+#: to it (``table.world_seed: ${seed}``)
+SEED_KEYS = ("seed", "dataset.seed")
 
 
 @dataclass
@@ -53,7 +57,7 @@ def flatten(d, prefix: str = "") -> dict[str, object]:
 def _variant_key(cfg: dict) -> tuple:
     flat = flatten(cfg)
     return tuple(sorted((k, repr(v)) for k, v in flat.items()
-                        if k != "seed" and not k.startswith(IGNORED_PREFIXES)))
+                        if k not in SEED_KEYS and not k.startswith(IGNORED_PREFIXES)))
 
 
 def mean_std(values: list[float | None]) -> tuple[float | None, float | None]:
@@ -87,7 +91,7 @@ def group_rows(dataset: str, name: str, runs: list[dict], keys: list[str], strip
     out = []
     reps = [flatten(v[0][0]["config"]) for v in variants.values()]
     diff = sorted(k for k in set().union(*reps) if len({repr(f.get(k)) for f in reps}) > 1
-                  and k != "seed" and not k.startswith(IGNORED_PREFIXES)) if len(reps) > 1 else []
+                  and k not in SEED_KEYS and not k.startswith(IGNORED_PREFIXES)) if len(reps) > 1 else []
     for members, flat in zip(variants.values(), reps, strict=True):
         mean, std = {}, {}
         for k in keys:
@@ -149,6 +153,7 @@ def spread_note(rows: list[Row]) -> str:
         return (f"One run per row ({runs} runs with identical numbers count once: e.g. labels shared "
                 f"through the label store, which do not depend on the seed)." if runs > 1 else "")
     what = f"n={ns[0]} runs" if len(ns) == 1 else "n runs (column n)"
-    return (f"Mean ± std (sample std) over {what} per row, seeds {', '.join(str(s) for s in rows[0].seeds)}; "
+    return (f"Mean ± std (sample std) over {what} per row, seeds {', '.join(str(s) for s in rows[0].seeds)} "
+            "(on a synthetic dataset each seed is also the world's: table.world_seed follows seed); "
             "**bold**: the best mean beats the runner-up by more than their two stds combined; "
             "*italic*: tied for best (within that margin).")

@@ -4,7 +4,7 @@
 name: synthetic
 root: ${paths.cache_dir}/synthetic
 kind: offroad                # urban (KITTI-360-like) | offroad (RELLIS-3D-like) | campus
-seed: 0                      # same seed + parameters -> byte-identical world
+seed: ${table.world_seed}    # same seed + parameters -> byte-identical world (0; table sweeps: each run's seed)
 num_sequences: 4
 test_sequences: 1            # the last N sequences are the test split, the rest train
 frames_per_sequence: 24      # rendered frames per sequence, one every frame_stride poses

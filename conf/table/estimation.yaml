@@ -9,6 +9,8 @@
 # evaa_net and vstrong share one label store (same labeler and backends). Ends with
 # <sweep dir>/table_estimation.md.
 stages: [label, train, eval]
+table:
+  world_seed: ${seed}   # a synthetic dataset's world follows the run's seed: seeds vary the world too
 hydra:
   mode: MULTIRUN
   sweep:

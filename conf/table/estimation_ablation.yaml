@@ -5,6 +5,8 @@
 # `none` stands for "no ablation" (Hydra cannot sweep the null default; conf/ablation/none.yaml).
 # The jobs share one label store: the first labels the train split, the others reuse it.
 stages: [label, train, eval]
+table:
+  world_seed: ${seed}   # a synthetic dataset's world follows the run's seed: seeds vary the world too
 hydra:
   mode: MULTIRUN
   sweep:

@@ -5,6 +5,8 @@
 # A multirun (no -m needed); it ends with <sweep dir>/table_labeling.md (experiments/).
 # More rows or datasets: add a sweep on the command line, e.g. 'dataset=rellis,kitti360'.
 stages: [label]
+table:
+  world_seed: ${seed}   # a synthetic dataset's world follows the run's seed: seeds vary the world too
 hydra:
   mode: MULTIRUN
   sweep:

@@ -4,6 +4,8 @@
 # `none` stands for "no ablation": Hydra cannot sweep a group's null default, so
 # conf/ablation/none.yaml is an option that changes nothing.
 stages: [label]
+table:
+  world_seed: ${seed}   # a synthetic dataset's world follows the run's seed: seeds vary the world too
 hydra:
   mode: MULTIRUN
   sweep:
