@@ -128,6 +128,28 @@ map:                       # stages=[map]: traversability elevation map along ea
     baseline: footprint    # footprint (the labeler's b_g) | zero
     w_geo: 0.5             # fused = w_geo * geo + (1 - w_geo) * semantic (TravFusion-style weighted mean; our choice)
 
+ros:                       # python -m trav.ros.node / trav.ros.play (docs/ros2.md); the node's ROS parameters default to these
+  image_topic: /camera/image       # sensor_msgs/Image (image_type raw) or CompressedImage (compressed)
+  image_type: raw                  # raw | compressed
+  cloud_topic: /lidar/points       # sensor_msgs/PointCloud2, any field order, NaN no-returns allowed
+  odom_topic: /odom                # nav_msgs/Odometry: the pose (no TF lookups)
+  camera_info_topic: ""            # with calib empty: intrinsics from this CameraInfo, extrinsics from T_cam_lidar / T_base_lidar
+  odom_frame: odom                 # frame id of the map outputs (the odometry's header.frame_id)
+  base_frame: base_link            # the odometry's child_frame_id (the robot base of calib T_base_lidar)
+  pair_tolerance: 0.05             # s: an image and a scan further apart are no pair (half a 10 Hz LiDAR sweep)
+  odom_timeout: 0.5                # s (wall clock): how long a scan waits for odometry to reach its stamp; then no map update
+  odom_history: 10.0               # s of odometry kept for interpolation
+  queue: 4                         # newest messages kept per input stream; older unprocessed images count as dropped
+  map_rate: 2.0                    # Hz: ~/map and ~/elevation at most this often (0: after every update)
+  diagnostics_rate: 1.0            # Hz of ~/diagnostics
+  warn_every: 5.0                  # s: one warning per topic and problem at most this often (the rest are counted)
+  publish_overlay: true            # ~/overlay (rgb8 image with the traversable pixels tinted)
+  publish_points: true             # ~/points (the scan with a traversability field)
+  player:                          # python -m trav.ros.play: frame ids of what it publishes
+    camera_frame: camera
+    lidar_frame: lidar
+    odom_margin: 0.5               # s of odometry played before the first and after the last frame
+
 hydra:
   job:
     chdir: false

@@ -84,3 +84,17 @@ def read_costmap(yaml_path: str | Path) -> dict:
     grid[occ > meta["occupied_thresh"]] = 100
     grid[occ < meta["free_thresh"]] = 0
     return {**meta, "occupancy": grid[::-1].copy()}
+
+
+def occupancy_values(trav: np.ndarray) -> np.ndarray:
+    """(n, n) traversability in [0, 1] (NaN unknown) -> (n, n) int8 graded occupancy in ROS
+    ``OccupancyGrid`` convention, same layout (row 0 = lowest y): ``round(100 * (1 - trav))``,
+    so 0 is fully traversable, 100 not at all, -1 unknown. A cell is occupied at the map's
+    threshold ``thr`` when its value exceeds ``100 * (1 - thr)`` (Nav2: ``trinary_costmap:
+    false`` and ``lethal_cost_threshold`` there, docs/ros2.md). The live ``~/map`` of
+    :mod:`trav.ros.node`."""
+    t = np.asarray(trav, np.float64)
+    out = np.full(t.shape, -1, np.int8)
+    known = np.isfinite(t)
+    out[known] = np.clip(np.rint(100.0 * (1.0 - t[known])), 0, 100).astype(np.int8)
+    return out
