@@ -41,7 +41,12 @@ try:
 except ImportError:  # pragma: no cover - the ros extra is not installed
     sys.exit("trav: error: trav.ros needs rclpy: pip install -e '.[ros]' (or source a ROS 2 install)")
 
+from trav.data import Frame  # noqa: E402
+from trav.deploy.costmap import occupancy_values  # noqa: E402
+from trav.ros import convert as C  # noqa: E402
 from trav.ros.diagnostics import Stats, Warner, diagnostics_msg  # noqa: E402
+from trav.tools.bag_messages import BagImportError  # noqa: E402
+from trav.viz import overlay_gt  # noqa: E402
 
 
 class TravNode(Node):
@@ -74,6 +79,11 @@ class TravNode(Node):
         if not v["checkpoint"]:
             raise TravError("parameter checkpoint: not set; pass --ros-args -p checkpoint:=PATH "
                             "(the last.ckpt that stages=[train] writes)")
+        from pathlib import Path
+
+        if not Path(v["checkpoint"]).is_file():  # before torch loads: a typo fails at once
+            raise TravError(f"{v['checkpoint']}: checkpoint not found (parameter checkpoint); pass the "
+                            "last.ckpt that stages=[train] writes, e.g. outputs/<date>/<time>/checkpoints/last.ckpt")
         T_base = P.matrix("T_base_lidar", v["T_base_lidar"])
         if v["calib"] or not v["camera_info_topic"]:
             self.calib = P.load_calib(v)
@@ -128,16 +138,13 @@ class TravNode(Node):
         self.pairs.add(key, stamp_to_sec(msg.header.stamp), msg)
 
     def _on_odom(self, msg) -> None:
-        from trav.ros.convert import odometry_pose
-        from trav.tools.bag_messages import BagImportError
-
         v = self.values
         frames = (msg.header.frame_id.lstrip("/"), msg.child_frame_id.lstrip("/"))
         if frames != (v["odom_frame"].lstrip("/"), v["base_frame"].lstrip("/")):
             self.warn(v["odom_topic"], "frames", f"{v['odom_topic']}: odometry is {frames[0]} -> {frames[1]} but the parameters say "
                       f"odom_frame={v['odom_frame']}, base_frame={v['base_frame']}; its pose is used as it is")
         try:
-            T = odometry_pose(msg)
+            T = C.odometry_pose(msg)
         except BagImportError as e:
             return self.warn(v["odom_topic"], "pose", f"{v['odom_topic']}: {e}; message ignored")
         self.odom.add(stamp_to_sec(msg.header.stamp), T @ self.T_child_lidar)
@@ -181,11 +188,6 @@ class TravNode(Node):
                 return
 
     def _process(self, img, scan) -> None:
-        from trav.data import Frame
-        from trav.ros import convert as C
-        from trav.stages.predict import overlay
-        from trav.tools.bag_messages import BagImportError
-
         t0 = time.perf_counter()
         v, calib = self.values, self.calib
         if calib is None:
@@ -207,7 +209,8 @@ class TravNode(Node):
         self.pub["traversability"].publish(C.prob_image(pred.prob, hdr))
         self.stats.published(img.stamp, time.perf_counter() - t0, time.monotonic() - img.arrival)
         if v["publish_overlay"]:
-            self.pub["overlay"].publish(C.rgb_image(overlay(rgb, pred.prob, pred.threshold), hdr))
+            tinted = overlay_gt(rgb, pred.mask.astype(np.uint8))  # the predict stage's overlay
+            self.pub["overlay"].publish(C.rgb_image(tinted, hdr))
         if v["publish_points"]:
             cols = {"x": pts[:, 0], "y": pts[:, 1], "z": pts[:, 2], "intensity": pts[:, 3], "traversability": pred.point_prob}
             self.pub["points"].publish(C.cloud(cols, scan.msg.header))
@@ -234,9 +237,6 @@ class TravNode(Node):
             self._diag_t = now
 
     def _publish_map(self) -> None:
-        from trav.deploy.costmap import occupancy_values
-        from trav.ros import convert as C
-
         L = self.map.layers()
         hdr = C.header(self._map_stamp, self.values["odom_frame"])
         self.pub["map"].publish(C.occupancy_grid(occupancy_values(L["trav"]), L["origin"], self.map.resolution, hdr))
