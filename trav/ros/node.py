@@ -106,7 +106,12 @@ class TravNode(Node):
     def _setup_io(self, v: dict) -> None:
         from diagnostic_msgs.msg import DiagnosticArray
         from nav_msgs.msg import OccupancyGrid, Odometry
-        from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+        from rclpy.qos import (
+            DurabilityPolicy,
+            QoSProfile,
+            ReliabilityPolicy,
+            qos_profile_sensor_data,
+        )
         from sensor_msgs.msg import CameraInfo, CompressedImage, Image, PointCloud2
 
         out = QoSProfile(depth=5, reliability=ReliabilityPolicy.RELIABLE)
@@ -208,10 +213,10 @@ class TravNode(Node):
         hdr = img.msg.header
         self.pub["traversability"].publish(C.prob_image(pred.prob, hdr))
         self.stats.published(img.stamp, time.perf_counter() - t0, time.monotonic() - img.arrival)
-        if v["publish_overlay"]:
+        if v["publish_overlay"] and self._wanted("overlay"):
             tinted = overlay_gt(rgb, pred.mask.astype(np.uint8))  # the predict stage's overlay
             self.pub["overlay"].publish(C.rgb_image(tinted, hdr))
-        if v["publish_points"]:
+        if v["publish_points"] and self._wanted("points"):
             cols = {"x": pts[:, 0], "y": pts[:, 1], "z": pts[:, 2], "intensity": pts[:, 3], "traversability": pred.point_prob}
             self.pub["points"].publish(C.cloud(cols, scan.msg.header))
         pose, status = self.odom.wait_pose(scan.stamp, v["odom_timeout"])
@@ -229,12 +234,17 @@ class TravNode(Node):
 
     def _housekeeping(self) -> None:
         now, v = time.monotonic(), self.values
-        if getattr(self, "_map_dirty", False) and (v["map_rate"] <= 0 or now - getattr(self, "_map_t", 0.0) >= 1.0 / v["map_rate"]):
+        if getattr(self, "_map_dirty", False) and (self._wanted("map") or self._wanted("elevation")) and (v["map_rate"] <= 0 or now - getattr(self, "_map_t", 0.0) >= 1.0 / v["map_rate"]):
             self._publish_map()
             self._map_t, self._map_dirty = now, False
         if v["diagnostics_rate"] > 0 and now - getattr(self, "_diag_t", 0.0) >= 1.0 / v["diagnostics_rate"]:
             self.pub["diagnostics"].publish(diagnostics_msg(self, self.get_clock().now().to_msg()))
             self._diag_t = now
+
+    def _wanted(self, name: str) -> bool:
+        """Whether anyone subscribes to output ``name`` (an output nobody reads costs nothing:
+        the overlay, the points and the map messages are built only then)."""
+        return self.pub[name].get_subscription_count() > 0
 
     def _publish_map(self) -> None:
         L = self.map.layers()

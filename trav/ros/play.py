@@ -68,28 +68,30 @@ def bag_events(paths: list[Path], image: str, cloud: str, odom: str):
     """Time-sorted ``(t, kind, load)`` of a bag's image, cloud and odometry messages (header
     stamps); ``kind`` ``"image"`` (load() -> RGB), ``"cloud"`` (-> (N, 4) points), ``"odom"``."""
     from trav.ros.convert import odometry_pose
-    from trav.tools.bag_reader import decode_image, open_bag, topic_types
     from trav.tools.bag_messages import message_time, pointcloud2_to_points
+    from trav.tools.bag_reader import decode_image, open_bag, topic_types
 
     reader = open_bag(paths)
     reader.open()
-    types = topic_types(reader)
-    missing = [t for t in (image, cloud, odom) if t not in types]
-    if missing:
-        raise DataError(f"{paths[0]}: topics {missing} are not in the bag (it has {sorted(types)}); "
-                        "pass --bag-image-topic, --bag-cloud-topic, --bag-odom-topic")
-    conns = [c for c in reader.connections if c.topic in (image, cloud, odom)]
-    ev = []
-    for con, t_ns, raw in reader.messages(connections=conns):
-        msg = reader.deserialize(raw, con.msgtype)
-        t = message_time(msg, t_ns)
-        if con.topic == image:
-            ev.append((t, "image", (lambda m=msg, ty=con.msgtype: decode_image(m, ty, image)[0])))
-        elif con.topic == cloud:
-            ev.append((t, "cloud", (lambda m=msg: pointcloud2_to_points(m, cloud))))
-        else:
-            ev.append((t, "odom", (lambda m=msg: odometry_pose(m))))
-    reader.close()
+    try:
+        types = topic_types(reader)
+        missing = [t for t in (image, cloud, odom) if t not in types]
+        if missing:
+            raise DataError(f"{paths[0]}: topics {missing} are not in the bag (it has {sorted(types)}); "
+                            "pass --bag-image-topic, --bag-cloud-topic, --bag-odom-topic")
+        conns = [c for c in reader.connections if c.topic in (image, cloud, odom)]
+        ev = []  # the deserialised messages are kept (a bag to try the node on is small)
+        for con, t_ns, raw in reader.messages(connections=conns):
+            msg = reader.deserialize(raw, con.msgtype)
+            t = message_time(msg, t_ns)
+            if con.topic == image:
+                ev.append((t, "image", (lambda m=msg, ty=con.msgtype: decode_image(m, ty, image)[0])))
+            elif con.topic == cloud:
+                ev.append((t, "cloud", (lambda m=msg: pointcloud2_to_points(m, cloud))))
+            else:
+                ev.append((t, "odom", (lambda m=msg: odometry_pose(m))))
+    finally:
+        reader.close()
     ev.sort(key=lambda e: e[0])
     return ev
 

@@ -1,0 +1,164 @@
+"""The live node's end-to-end latency over the real ROS 2 middleware (not a test: it prints).
+
+    python bench/ros_node.py [--checkpoint CKPT] [--seconds 20] [--hz 10] [--threads 1]
+
+The player (``python -m trav.ros.play``, ``--stamps now --loop``) publishes the default
+synthetic world's test drive (320 x 192 camera, 32 x 1024 LiDAR; generated on first use) at
+``--hz`` into the node (``python -m trav.ros.node``, ``threads:=1``, CPU), three processes on
+one machine, Fast DDS on localhost, a ROS domain id of this run's own. Without
+``--checkpoint`` the network is ``conf/model/dual_stream.yaml`` with random weights at the
+training size ``train.image_size`` (the speed does not depend on the weights).
+
+Prints: end-to-end latency (the camera stamp, i.e. when the player published the image, to
+the traversability image arriving here) p50 / p90 / p99 in ms, the node's own step time
+(decode + predict + publish), frames received and dropped, and the node's CPU use (its user +
+system time over the wall time: 100% = one core). Goals (issue 20): p90 <= 100 ms, nothing
+dropped at 10 Hz.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+
+def default_world_test_drive() -> Path:
+    """The default synthetic world's (generated on first use) test sequence folder."""
+    from hydra import compose, initialize_config_dir
+
+    from trav.stages.context import build_dataset
+
+    with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
+        cfg = compose(config_name="config")
+    ds = build_dataset(cfg.dataset)
+    name = ds.sequence_names("test")[0]
+    return next(p for p in Path(ds.root).rglob(name) if p.is_dir() and (p / "frames.txt").is_file())
+
+
+def random_checkpoint(out: Path) -> Path:
+    """``conf/model/dual_stream.yaml`` (random image weights) as a trav checkpoint at 320 x 192."""
+    import lightning.pytorch as pl
+    import torch
+    import yaml
+
+    from trav.models.module import TravLightningModule
+
+    model = yaml.safe_load((REPO / "conf" / "model" / "dual_stream.yaml").read_text())
+    model["image_encoder"]["weights"] = None
+    size = tuple(yaml.safe_load((REPO / "conf" / "config.yaml").read_text())["train"]["image_size"])
+    module = TravLightningModule(model, {"name": "refined"}, image_size=size)
+    path = out / "random.ckpt"
+    torch.save({"state_dict": module.state_dict(), "hyper_parameters": dict(module.hparams),
+                "pytorch-lightning_version": pl.__version__}, str(path))
+    return path
+
+
+def cpu_seconds(pid: int) -> float:
+    """User + system CPU seconds of a process so far (``/proc/<pid>/stat``)."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--checkpoint", type=Path, help="a trav checkpoint (default: random weights)")
+    ap.add_argument("--seconds", type=float, default=20.0, help="how long to play (the drive loops)")
+    ap.add_argument("--hz", type=float, default=10.0, help="frames per second published")
+    ap.add_argument("--threads", default="1", help="the node's torch threads")
+    args = ap.parse_args()
+
+    env = dict(os.environ)
+    env.pop("ROS_LOCALHOST_ONLY", None)
+    env.update(ROS_DOMAIN_ID=str(1 + os.getpid() % 100), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+               PYTHONPATH=os.pathsep.join(filter(None, [str(REPO), os.environ.get("PYTHONPATH")])),
+               OMP_NUM_THREADS=str(args.threads))
+    os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
+    drive = default_world_test_drive()
+    from trav.datasets.folder import FolderDataset
+
+    seq = FolderDataset(root=str(drive.parent)).load_sequence(drive.name)
+    recorded_hz = (len(seq) - 1) / (seq.timestamps[-1] - seq.timestamps[0])
+    tmp = Path(tempfile.mkdtemp(prefix="trav-bench-ros-"))
+    ckpt = args.checkpoint or random_checkpoint(tmp)
+
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import Image
+
+    from trav.ros.diagnostics import diagnostics_values
+
+    rclpy.init()
+    rx = rclpy.create_node("trav_bench")
+    lat, lock = [], threading.Lock()
+
+    def on_trav(msg) -> None:
+        t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        with lock:
+            lat.append(time.time() - t)
+
+    rx.create_subscription(Image, "/trav/traversability", on_trav, QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE))
+    diag = []
+    rx.create_subscription(DiagnosticArray, "/trav/diagnostics", lambda m: diag.append(diagnostics_values(m)),
+                           QoSProfile(depth=5, reliability=ReliabilityPolicy.RELIABLE))
+    ex = SingleThreadedExecutor()
+    ex.add_node(rx)
+    threading.Thread(target=ex.spin, daemon=True).start()
+
+    node = subprocess.Popen([sys.executable, "-m", "trav.ros.node", "--ros-args", "-p", f"checkpoint:={ckpt}",
+                             "-p", f"calib:={drive / 'calib.yaml'}", "-p", "device:=cpu", "-p", f"threads:={args.threads}"],
+                            env=env, stdout=open(tmp / "node.log", "w"), stderr=subprocess.STDOUT)
+    player = subprocess.Popen([sys.executable, "-m", "trav.ros.play", str(drive), "--rate", f"{args.hz / recorded_hz:g}",
+                               "--stamps", "now", "--loop", "--wait", "120"],
+                              env=env, stdout=open(tmp / "play.log", "w"), stderr=subprocess.STDOUT)
+    # the first traversability image: the node is up and the player is playing
+    while not lat and player.poll() is None and node.poll() is None:
+        time.sleep(0.05)
+    with lock:
+        lat.clear()
+    c0, t0 = cpu_seconds(node.pid), time.monotonic()
+    time.sleep(args.seconds)
+    c1, t1 = cpu_seconds(node.pid), time.monotonic()
+    last = diag[-1] if diag else {}
+    with lock:
+        got = np.asarray(lat) * 1e3
+    player.send_signal(signal.SIGINT)
+    player.wait(timeout=30)
+    time.sleep(0.5)
+    node.send_signal(signal.SIGINT)
+    node.wait(timeout=30)
+    ex.shutdown()
+    rx.destroy_node()
+    rclpy.try_shutdown()
+    log = (tmp / "node.log").read_text()
+    summary = next((x for x in log.splitlines() if "shut down after" in x), "(no summary: see " + str(tmp) + ")")
+    expected = args.seconds * args.hz
+    print(f"drive: {drive} ({len(seq)} frames, recorded at {recorded_hz:.1f} Hz, played at {args.hz:g} Hz, looped)")
+    print(f"camera {seq.calib.image_size[0]}x{seq.calib.image_size[1]}, checkpoint {ckpt.name}, node threads {args.threads}, "
+          f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
+    print(f"{'frames received':28s} {len(got)} of ~{expected:.0f} published in {args.seconds:g} s")
+    if len(got):
+        p50, p90, p99 = np.percentile(got, [50, 90, 99])
+        print(f"{'end-to-end latency ms':28s} p50 {p50:.1f}  p90 {p90:.1f}  p99 {p99:.1f}  max {got.max():.1f}")
+    if last:
+        print(f"{'node step ms (last 100)':28s} p50 {last['step_ms_p50']:.1f}  p90 {last['step_ms_p90']:.1f}   "
+              f"(decode + predict + publish; arrival to publish p50 {last['wait_ms_p50']:.1f}  p90 {last['wait_ms_p90']:.1f})")
+    print(f"{'node CPU use':28s} {100 * (c1 - c0) / (t1 - t0):.0f}% of one core")
+    print(f"{'node':28s} {summary.split(': ', 1)[-1]}")
+
+
+if __name__ == "__main__":
+    main()
