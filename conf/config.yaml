@@ -139,6 +139,7 @@ ros:                       # python -m trav.ros.node / trav.ros.play (docs/ros2.
   pair_tolerance: 0.05             # s: an image and a scan further apart are no pair (half a 10 Hz LiDAR sweep)
   odom_timeout: 0.5                # s (wall clock): how long a scan waits for odometry to reach its stamp; then no map update
   odom_history: 10.0               # s of odometry kept for interpolation
+  time_jump: 1.0                   # s: odometry this far behind the newest = a restarted clock (a replayed bag): start afresh
   queue: 4                         # newest messages kept per input stream; older unprocessed images count as dropped
   map_rate: 2.0                    # Hz: ~/map and ~/elevation at most this often (0: after every update)
   diagnostics_rate: 1.0            # Hz of ~/diagnostics

@@ -84,3 +84,15 @@ def test_a_stamp_outside_the_odometry_is_never_given_a_pose():
     assert buf.wait_pose(5.0, timeout=0.05) == (None, "later")
     buf.add(2.9, np.eye(4))  # not newer than the last: ignored
     assert buf.out_of_order == 1
+
+
+def test_a_clock_that_jumps_back_restarts_the_odometry():
+    buf = OdomBuffer(history=10.0, jump=1.0)
+    for t in (10.0, 10.1, 10.2):
+        buf.add(t, np.eye(4))
+    buf.add(10.15, np.eye(4))  # a little late: ignored
+    assert buf.out_of_order == 1 and buf.restarts == 0
+    buf.add(0.0, np.eye(4))  # the bag started over
+    buf.add(0.1, np.eye(4))
+    assert buf.restarts == 1 and buf.times == [0.0, 0.1]
+    assert buf.pose_at(0.05)[1] == "ok"

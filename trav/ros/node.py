@@ -27,6 +27,7 @@ from __future__ import annotations
 import sys
 import threading
 import time
+import traceback
 
 import numpy as np
 
@@ -126,7 +127,7 @@ class TravNode(Node):
             raise TravError(f"parameter image_type: {v['image_type']!r} is neither raw nor compressed")
         self.topics = {"image": v["image_topic"], "scan": v["cloud_topic"], "odom": v["odom_topic"]}
         self.pairs = PairQueue(v["pair_tolerance"], v["queue"])
-        self.odom = OdomBuffer(v["odom_history"])
+        self.odom = OdomBuffer(v["odom_history"], jump=v["time_jump"])
         img_type = Image if v["image_type"] == "raw" else CompressedImage
         sd = qos_profile_sensor_data
         self.create_subscription(img_type, v["image_topic"], lambda m: self._on_sensor("image", m), sd)
@@ -187,10 +188,13 @@ class TravNode(Node):
                 else:
                     self.pairs.wait(0.05)
                 self._housekeeping()
-            except Exception:  # publishing after shutdown: the context is gone
-                if self.running and rclpy.ok():
-                    raise
-                return
+            except Exception as e:
+                if not (self.running and rclpy.ok()):
+                    return  # publishing after shutdown: the context is gone
+                # a bug, not bad input: say so with the traceback, and keep the robot's node up
+                self.stats.skipped += 1
+                self.get_logger().error(f"processing a pair failed ({type(e).__name__}: {e}); skipped\n"
+                                        + traceback.format_exc(), throttle_duration_sec=self.values["warn_every"])
 
     def _process(self, img, scan) -> None:
         t0 = time.perf_counter()

@@ -141,18 +141,25 @@ class OdomBuffer:
     Args:
         history: seconds of poses kept behind the newest.
         tol: a query this close (s) beyond either end still counts as inside the span.
+        jump: a stamp this many seconds behind the newest means the clock restarted (a bag
+            replayed from its start): the poses kept are cleared (counted in ``restarts``).
     """
 
-    def __init__(self, history: float = 10.0, tol: float = 1e-6):
-        self.history, self.tol = float(history), float(tol)
+    def __init__(self, history: float = 10.0, tol: float = 1e-6, jump: float = 1.0):
+        self.history, self.tol, self.jump = float(history), float(tol), float(jump)
         self.times: list[float] = []
         self.poses: list[np.ndarray] = []
-        self.out_of_order = 0
+        self.out_of_order = self.restarts = 0
         self.cond = threading.Condition()
 
     def add(self, stamp: float, pose: np.ndarray) -> None:
-        """Append a pose; one not newer than the last is ignored and counted."""
+        """Append a pose; one not newer than the last is ignored and counted, one more than
+        ``jump`` seconds older starts the buffer afresh."""
         with self.cond:
+            if self.times and stamp < self.times[-1] - self.jump:
+                self.times.clear()
+                self.poses.clear()
+                self.restarts += 1
             if self.times and stamp <= self.times[-1]:
                 self.out_of_order += 1
                 return

@@ -40,6 +40,7 @@ PARAMS: dict[str, str] = {
     "pair_tolerance": "s: the largest image-scan stamp difference of a pair",
     "odom_timeout": "s (wall): how long a scan waits for odometry to reach its stamp",
     "odom_history": "s of odometry kept for interpolation",
+    "time_jump": "s: an odometry stamp this far behind the newest restarts the odometry buffer (a replayed bag)",
     "queue": "newest messages kept per input; older unprocessed images are dropped and counted",
     "map_rate": "Hz: ~/map and ~/elevation at most this often (0: after every update)",
     "diagnostics_rate": "Hz of ~/diagnostics",
