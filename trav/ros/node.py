@@ -175,16 +175,25 @@ class TravNode(Node):
             self.worker.join(timeout=10.0)
 
     def _work(self) -> None:
+        """Newest pair -> traversability published at once; its map update runs next, unless a
+        newer pair is already waiting: then that pair's traversability goes out first (the
+        map updates stay in stamp order, at most one waits)."""
+        job = None
         while self.running and rclpy.ok():
             pair, problems = self.pairs.take()
             for p in problems:
                 other = "scan" if p.key == "image" else "image"
-                self.warn(self.topics[p.key], "stamp", f"{self.topics[p.key]}: stamp {p.stamp:.3f} s has no {self.topics[other]} "
-                          f"message within pair_tolerance={self.pairs.tolerance:g} s (nearest {p.nearest:.3f} s "
-                          "away); skipped")
+                self.warn(self.topics[p.key], "stamp", f"{self.topics[p.key]}: stamp {p.stamp:.3f} s has no "
+                          f"{self.topics[other]} message within pair_tolerance={self.pairs.tolerance:g} s "
+                          f"(nearest {p.nearest:.3f} s away); skipped")
             try:
                 if pair is not None:
-                    self._process(*pair)
+                    new = self._predict(*pair)
+                    if job is not None:
+                        self._update_map(job, block=True)
+                    job = new
+                elif job is not None:
+                    job = None if self._update_map(job, block=False) else job
                 else:
                     self.pairs.wait(0.05)
                 self._housekeeping()
@@ -192,11 +201,14 @@ class TravNode(Node):
                 if not (self.running and rclpy.ok()):
                     return  # publishing after shutdown: the context is gone
                 # a bug, not bad input: say so with the traceback, and keep the robot's node up
+                job = None
                 self.stats.skipped += 1
                 self.get_logger().error(f"processing a pair failed ({type(e).__name__}: {e}); skipped\n"
                                         + traceback.format_exc(), throttle_duration_sec=self.values["warn_every"])
 
-    def _process(self, img, scan) -> None:
+    def _predict(self, img, scan) -> dict | None:
+        """Decode, predict, publish the per-frame outputs; returns the map update to do (or
+        None when the pair was skipped)."""
         t0 = time.perf_counter()
         v, calib = self.values, self.calib
         if calib is None:
@@ -211,8 +223,8 @@ class TravNode(Node):
             return self.warn(str(e).split(":", 1)[0], "decode", f"{e}; pair skipped")
         if rgb.shape[1::-1] != tuple(calib.image_size):
             self.stats.skipped += 1
-            return self.warn(self.topics["image"], "size", f"{self.topics['image']}: image is {rgb.shape[1]}x{rgb.shape[0]} but the calibration "
-                             f"says {list(calib.image_size)}; pair skipped")
+            return self.warn(self.topics["image"], "size", f"{self.topics['image']}: image is {rgb.shape[1]}x"
+                             f"{rgb.shape[0]} but the calibration says {list(calib.image_size)}; pair skipped")
         pred = self.predictor(rgb, pts, calib)
         hdr = img.msg.header
         self.pub["traversability"].publish(C.prob_image(pred.prob, hdr))
@@ -223,18 +235,32 @@ class TravNode(Node):
         if v["publish_points"] and self._wanted("points"):
             cols = {"x": pts[:, 0], "y": pts[:, 1], "z": pts[:, 2], "intensity": pts[:, 3], "traversability": pred.point_prob}
             self.pub["points"].publish(C.cloud(cols, scan.msg.header))
-        pose, status = self.odom.wait_pose(scan.stamp, v["odom_timeout"])
+        return {"rgb": rgb, "points": pts, "pred": pred, "t": scan.stamp, "stamp": scan.msg.header.stamp,
+                "deadline": time.monotonic() + v["odom_timeout"]}
+
+    def _update_map(self, job: dict, block: bool) -> bool:
+        """Fuse a processed scan into the map at its interpolated pose. ``block``: wait for
+        odometry up to the job's deadline; else wait a moment only. Returns False while the
+        odometry may still reach the scan's stamp (the job stays pending), True when done:
+        updated, or given up without a pose (warned; the map keeps its last pose-true state)."""
+        v = self.values
+        left = max(0.0, job["deadline"] - time.monotonic())
+        pose, status = self.odom.wait_pose(job["t"], left if block else min(left, 0.02))
+        if pose is None and status == "later" and not block and time.monotonic() < job["deadline"]:
+            return False
         if pose is None:
             self.stats.no_pose += 1
             why = ("it is past the newest odometry after odom_timeout" if status == "later"
                    else "it is before the odometry kept (odom_history)")
-            return self.warn(v["odom_topic"], "no_pose", f"{v['odom_topic']}: no pose at the scan's stamp {scan.stamp:.3f} s ({why}); "
-                             "the map is not updated from this scan")
-        frame = Frame(image=rgb, points=pts, calib=calib, pose=pose, timestamp=scan.stamp, sequence="live",
-                      index=self.stats.map_updates, frame_id=str(self.stats.map_updates))
-        self.map.update(frame, pred)
+            self.warn(v["odom_topic"], "no_pose", f"{v['odom_topic']}: no pose at the scan's stamp {job['t']:.3f} s "
+                      f"({why}); the map is not updated from this scan")
+            return True
+        frame = Frame(image=job["rgb"], points=job["points"], calib=self.calib, pose=pose, timestamp=job["t"],
+                      sequence="live", index=self.stats.map_updates, frame_id=str(self.stats.map_updates))
+        self.map.update(frame, job["pred"])
         self.stats.map_updates += 1
-        self._map_stamp, self._map_dirty = scan.msg.header.stamp, True
+        self._map_stamp, self._map_dirty = job["stamp"], True
+        return True
 
     def _housekeeping(self) -> None:
         now, v = time.monotonic(), self.values
