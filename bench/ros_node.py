@@ -129,9 +129,9 @@ def main() -> None:
         time.sleep(0.05)
     with lock:
         lat.clear()
-    c0, t0 = cpu_seconds(node.pid), time.monotonic()
+    c0, p0, t0, load0 = cpu_seconds(node.pid), cpu_seconds(player.pid), time.monotonic(), os.getloadavg()[0]
     time.sleep(args.seconds)
-    c1, t1 = cpu_seconds(node.pid), time.monotonic()
+    c1, p1, t1 = cpu_seconds(node.pid), cpu_seconds(player.pid), time.monotonic()
     last = diag[-1] if diag else {}
     with lock:
         got = np.asarray(lat) * 1e3
@@ -148,15 +148,15 @@ def main() -> None:
     expected = args.seconds * args.hz
     print(f"drive: {drive} ({len(seq)} frames, recorded at {recorded_hz:.1f} Hz, played at {args.hz:g} Hz, looped)")
     print(f"camera {seq.calib.image_size[0]}x{seq.calib.image_size[1]}, checkpoint {ckpt.name}, node threads {args.threads}, "
-          f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
+          f"load average {load0:.2f} -> {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
     print(f"{'frames received':28s} {len(got)} of ~{expected:.0f} published in {args.seconds:g} s")
     if len(got):
         p50, p90, p99 = np.percentile(got, [50, 90, 99])
         print(f"{'end-to-end latency ms':28s} p50 {p50:.1f}  p90 {p90:.1f}  p99 {p99:.1f}  max {got.max():.1f}")
     if last:
         print(f"{'node step ms (last 100)':28s} p50 {last['step_ms_p50']:.1f}  p90 {last['step_ms_p90']:.1f}   "
-              f"(decode + predict + publish; arrival to publish p50 {last['wait_ms_p50']:.1f}  p90 {last['wait_ms_p90']:.1f})")
-    print(f"{'node CPU use':28s} {100 * (c1 - c0) / (t1 - t0):.0f}% of one core")
+              f"(decode + predict + publish; pair complete to publish p50 {last['wait_ms_p50']:.1f}  p90 {last['wait_ms_p90']:.1f})")
+    print(f"{'node CPU use':28s} {100 * (c1 - c0) / (t1 - t0):.0f}% of one core (player: {100 * (p1 - p0) / (t1 - t0):.0f}%)")
     print(f"{'node':28s} {summary.split(': ', 1)[-1]}")
 
 

@@ -11,7 +11,8 @@
 * ``map_updates``, ``maps_published``;
 * ``step_ms_last`` / ``step_ms_p50`` / ``step_ms_p90``: decode + predict + publish of the
   traversability image, per pair (the last 100);
-* ``wait_ms_p50`` / ``wait_ms_p90``: from the image's arrival to that publication;
+* ``wait_ms_p50`` / ``wait_ms_p90``: from the pair's arrival (the later of image and scan)
+  to that publication: the node's own latency;
 * ``stamp_age_ms_p50`` / ``_p90``: wall clock minus the camera stamp at publication (an
   end-to-end latency when the sensors stamp with the wall clock).
 

@@ -228,7 +228,7 @@ class TravNode(Node):
         pred = self.predictor(rgb, pts, calib)
         hdr = img.msg.header
         self.pub["traversability"].publish(C.prob_image(pred.prob, hdr))
-        self.stats.published(img.stamp, time.perf_counter() - t0, time.monotonic() - img.arrival)
+        self.stats.published(img.stamp, time.perf_counter() - t0, time.monotonic() - max(img.arrival, scan.arrival))
         if v["publish_overlay"] and self._wanted("overlay"):
             tinted = overlay_gt(rgb, pred.mask.astype(np.uint8))  # the predict stage's overlay
             self.pub["overlay"].publish(C.rgb_image(tinted, hdr))
