@@ -12,8 +12,9 @@ training size ``train.image_size`` (the speed does not depend on the weights).
 Prints: end-to-end latency (the camera stamp, i.e. when the player published the image, to
 the traversability image arriving here) p50 / p90 / p99 in ms, the node's own step time
 (decode + predict + publish), frames received and dropped, and the node's CPU use (its user +
-system time over the wall time: 100% = one core). Goals (issue 20): p90 <= 100 ms, nothing
-dropped at 10 Hz.
+system time over the wall time: 100% = one core) and its CPU time per frame processed (which
+machine load hardly changes: the node fits one core at 10 Hz when it is under 100 ms). Goals
+(issue 20): p90 <= 100 ms, nothing dropped at 10 Hz.
 """
 
 from __future__ import annotations
@@ -156,7 +157,9 @@ def main() -> None:
     if last:
         print(f"{'node step ms (last 100)':28s} p50 {last['step_ms_p50']:.1f}  p90 {last['step_ms_p90']:.1f}   "
               f"(decode + predict + publish; pair complete to publish p50 {last['wait_ms_p50']:.1f}  p90 {last['wait_ms_p90']:.1f})")
-    print(f"{'node CPU use':28s} {100 * (c1 - c0) / (t1 - t0):.0f}% of one core (player: {100 * (p1 - p0) / (t1 - t0):.0f}%)")
+    print(f"{'node CPU use':28s} {100 * (c1 - c0) / (t1 - t0):.0f}% of one core (player: {100 * (p1 - p0) / (t1 - t0):.0f}%); "
+          f"{1e3 * (c1 - c0) / max(1, len(got)):.0f} ms of CPU per frame processed (the budget at {args.hz:g} Hz: "
+          f"{1e3 / args.hz:.0f} ms)")
     print(f"{'node':28s} {summary.split(': ', 1)[-1]}")
 
 
