@@ -163,62 +163,67 @@ def _content_digests(root: Path) -> dict[str, str]:
 
 
 # The content of four tiny worlds per kind of file (see `_content_digests`), as written by the
-# generator before the appearance traps existed (GENERATOR_VERSION 2). A change here means the
-# default worlds changed: bump GENERATOR_VERSION and update these only if that is meant (a
-# NumPy upgrade may change the float bytes too). Pinned 2026-12-17 with numpy 2.4.6,
-# opencv-python-headless 5.1.0.95, PyYAML 6.0.3. (The earlier pins hashed the PNG files' bytes
-# and broke on a fresh install with unchanged generator code; that cause was not found, so
-# these hash decoded pixels and name the group that differs.)
+# generator (GENERATOR_VERSION 3: the LiDAR's blind zone, the robot body box and min range; the
+# traps off). A change here means the default worlds changed: bump GENERATOR_VERSION and update
+# these only if that is meant (a NumPy upgrade may change the float bytes too). Repinned
+# 2026-12-17 with numpy 2.4.6, opencv-python-headless 5.1.0, PyYAML 6.0.3. Version 3 moved
+# `lidar`, `point_classes` (beams the body blocks) and `params.yaml` (its new keys); images,
+# classes, gt and poses are unchanged. `calib.yaml` (every kind) and the off-road `lidar` already
+# differed from the version-2 pins on this machine at the commit before (83b900d, unchanged
+# generator code, same package versions): last-digit float differences between machines, most
+# likely (the camera extrinsic's cos/sin). (The earlier pins hashed the PNG files' bytes and
+# broke on a fresh install with unchanged generator code; that cause was not found, so these
+# hash decoded pixels and name the group that differs.)
 PINNED = {
     ("offroad", 0.0): {
-        "calib.yaml": "8e35535200df135b",
+        "calib.yaml": "3844bb009fc7114f",
         "classes": "6aa87061c1b13bf6",
         "classes.yaml": "273cc7edb18f2f1e",
         "frames.txt": "0650d5dcde2a04be",
         "gt": "90f988f00f4abc06",
         "images": "cdca8f34d9a6c006",
-        "lidar": "354e83945fe4f1a1",
-        "params.yaml": "475d3e2733d6927b",
-        "point_classes": "857bb9deef9d7a0d",
+        "lidar": "4c6243bc5e1ae071",
+        "params.yaml": "7ffc281a25ad6eff",
+        "point_classes": "f9b205a785ab0197",
         "poses.txt": "6d9031330865aa52",
         "splits.yaml": "2466a6fbefc77a3b",
     },
     ("urban", 0.0): {
-        "calib.yaml": "03c226e470a70789",
+        "calib.yaml": "ab2c7d36a0c5885c",
         "classes": "619f6cd5e1bb8e84",
         "classes.yaml": "61bf9d4538aac958",
         "frames.txt": "634619c33284e144",
         "gt": "18e00450c385bb69",
         "images": "0db8cd1660b4644f",
-        "lidar": "bb8c9c49a80a81f1",
-        "params.yaml": "39b7e67216926764",
-        "point_classes": "7be04325f92a0a90",
+        "lidar": "2c181e0d9ec6d2c1",
+        "params.yaml": "06672cbf40d3ff63",
+        "point_classes": "e9c572e8ea4e7457",
         "poses.txt": "67000e3257a91c72",
         "splits.yaml": "18cdaee76e628070",
     },
     ("campus", 0.0): {
-        "calib.yaml": "2bca191a177f3ee8",
+        "calib.yaml": "28c369623f1554f5",
         "classes": "f8c514a4c0397e2b",
         "classes.yaml": "346f6b8be94a2bd7",
         "frames.txt": "5e3f1f1c28a9bbfd",
         "gt": "1ead77bbb333e38a",
         "images": "a4bf2c38cdb041c5",
-        "lidar": "7385ea3c5e016bae",
-        "params.yaml": "4441632ea04f0f12",
-        "point_classes": "9c60c0e3603726fc",
+        "lidar": "c76447df0189ce3e",
+        "params.yaml": "3797587a95d96d2c",
+        "point_classes": "7341da320d72e463",
         "poses.txt": "9b38411ee7b63754",
         "splits.yaml": "f0b40d300e689f9b",
     },
     ("offroad", 60.0): {
-        "calib.yaml": "8e35535200df135b",
+        "calib.yaml": "3844bb009fc7114f",
         "classes": "71033b926aae155a",
         "classes.yaml": "7fbd4b4adc4e8e27",
         "frames.txt": "0650d5dcde2a04be",
         "gt": "1d5d6a86f8fdce1e",
         "images": "c98c2af612b434d5",
-        "lidar": "f8f482910149b2d1",
-        "params.yaml": "c9999c159029b6a8",
-        "point_classes": "7098617071e5f01d",
+        "lidar": "f21fc1f9b424f129",
+        "params.yaml": "34bc8289e2260f6f",
+        "point_classes": "7d9241b29ad051f2",
         "poses.txt": "6d9031330865aa52",
         "splits.yaml": "2466a6fbefc77a3b",
     },

@@ -25,7 +25,15 @@ lidar:
   max_range: 60.0            # m
   range_noise: 0.02          # m, Gaussian along the beam
   dropout: 0.02              # random missing returns (water drops most of its returns too)
+  min_range: 0.8             # m: no closer returns (the sensor's minimum range; part of the blind zone)
 lidar_height: 1.0            # h: LiDAR above ground (m), written to calib.yaml
+# The LiDAR's blind zone, as on a real robot (issue 25): the robot's own body, a box of
+# [length, width, height] m standing on the ground under the LiDAR (which sits lidar_height up,
+# on top of it), blocks the steep beams, so with lidar.min_range and the lowest beam's angle no
+# ground within about 2.7 m ahead and 2.1 m aside is ever seen from where the robot stands.
+# Sized to the robot that drives (wheelbase 0.8 m, track 0.6 m; footprint radius 0.5 m keeps
+# 0.55 m clear). null: no body (the LiDAR sees down to its lowest beam).
+robot_body: [1.1, 0.8, 0.8]
 cell: 0.05                   # heightfield cell (m)
 # Opt-in: low blocky obstacles (0.3-0.8 m, class camo_rock, GT 0) per 100 m of route, placed
 # on and beside the drivable ground (never on the driven path) and textured exactly like the

@@ -31,7 +31,10 @@ class SyntheticDataset(FolderDataset):
             of the ``rate`` Hz trajectory; ``future_seconds`` of drive follow the last frame.
         image_size: ``[W, H]`` pixels; ``hfov_deg``: horizontal field of view (degrees).
         lidar: ``{beams, vfov: [bottom, top] deg, azimuth_steps, max_range m, range_noise m,
-            dropout}``; ``lidar_height``: LiDAR height above the ground (m, in calib.yaml).
+            dropout, min_range m}``; ``lidar_height``: LiDAR height above the ground (m, in
+            calib.yaml). ``robot_body``: ``[length, width, height]`` m of the robot's body box
+            under the LiDAR, which hides the ground near the robot from it (the blind zone);
+            ``null``: no body.
         camera: ``{offset: [x, y, z] m in the LiDAR frame, pitch_deg, max_range}``.
         speed: driving speed (m/s). cell: heightfield cell size (m).
         camouflage: obstacles per 100 m of route that look exactly like the ground around
@@ -65,6 +68,7 @@ class SyntheticDataset(FolderDataset):
         hfov_deg: float = 80.0,
         lidar: Mapping | None = None,
         lidar_height: float = 1.0,
+        robot_body: Seq[float] | None = (1.1, 0.8, 0.8),
         camera: Mapping | None = None,
         cell: float = 0.05,
         camouflage: float = 0.0,
@@ -83,7 +87,7 @@ class SyntheticDataset(FolderDataset):
     ):
         lid = dict(lidar or {})
         cam = dict(camera or {})
-        unknown = (set(lid) - {"beams", "vfov", "azimuth_steps", "max_range", "range_noise", "dropout"}) | (
+        unknown = (set(lid) - {"beams", "vfov", "azimuth_steps", "max_range", "range_noise", "dropout", "min_range"}) | (
             set(cam) - {"offset", "pitch_deg", "max_range"})
         if unknown:
             raise KeyError(f"unknown synthetic sensor keys {sorted(unknown)} (dataset.lidar / dataset.camera)")
@@ -107,7 +111,9 @@ class SyntheticDataset(FolderDataset):
             lidar_max_range=float(lid.get("max_range", defaults.lidar_max_range)),
             lidar_range_noise=float(lid.get("range_noise", defaults.lidar_range_noise)),
             lidar_dropout=float(lid.get("dropout", defaults.lidar_dropout)),
+            lidar_min_range=float(lid.get("min_range", defaults.lidar_min_range)),
             lidar_height=float(lidar_height), cell=float(cell),
+            robot_body=None if robot_body is None else tuple(float(v) for v in robot_body),
             traversable=tuple(trav), ignore=tuple(ign), camouflage=float(camouflage),
             shadows=bool(shadows), sun_radius_deg=float(sun_radius_deg), lighting=str(lighting),
             tall_grass=float(tall_grass),

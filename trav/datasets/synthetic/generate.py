@@ -30,7 +30,7 @@ from trav.datasets.synthetic.traps import lighting_regime
 from trav.io import atomic_write_text, write_png, write_point_labels, write_scan
 
 #: Bump whenever the generator's output changes for the same parameters (invalidates caches).
-GENERATOR_VERSION = 2
+GENERATOR_VERSION = 3  # 3: the LiDAR's blind zone (robot body box, min range as a parameter)
 
 #: ``dataset.lighting`` options (``traps.lighting_regime``).
 LIGHTING_MODES = ("default", "shift")
@@ -56,6 +56,10 @@ class SynthParams:
     ``lighting`` ``default`` (random per sequence) or ``shift`` (midday train sequences,
     evening / overcast test sequences); ``tall_grass`` patches per 100 m of route (class
     ``tall_grass``, traversable; the LiDAR sees blades 0.2-0.5 m up).
+    The LiDAR's blind zone, on in every world (generator version 3): no return closer than
+    ``lidar_min_range`` m, and none through the robot's own body, a box of ``robot_body``
+    ``(length, width, height)`` m standing on the ground under the LiDAR (which sits
+    ``lidar_height`` above the ground on top of it); ``robot_body=None`` leaves the body out.
     """
 
     kind: str = "offroad"
@@ -78,7 +82,9 @@ class SynthParams:
     lidar_max_range: float = 60.0
     lidar_range_noise: float = 0.02
     lidar_dropout: float = 0.02
+    lidar_min_range: float = 0.8
     lidar_height: float = 1.0
+    robot_body: tuple[float, float, float] | None = (1.1, 0.8, 0.8)
     cell: float = 0.05
     traversable: tuple[str, ...] = field(default_factory=tuple)
     ignore: tuple[str, ...] = ("sky", "void")
@@ -104,6 +110,12 @@ class SynthParams:
                 raise ValueError(f"dataset.{key} must be >= 0, got {getattr(self, key)}")
         if self.lighting not in LIGHTING_MODES:
             raise ValueError(f"dataset.lighting={self.lighting!r} is not a lighting mode; valid: {', '.join(LIGHTING_MODES)}")
+        if self.robot_body is not None:
+            body = tuple(float(v) for v in self.robot_body)
+            if len(body) != 3 or min(body) <= 0 or body[2] >= self.lidar_height:
+                raise ValueError(f"dataset.robot_body must be [length, width, height] > 0 m with height below "
+                                 f"lidar_height={self.lidar_height} (the LiDAR sits on top), got {list(self.robot_body)}")
+            object.__setattr__(self, "robot_body", body)
         if self.sun_radius_deg <= 0:
             raise ValueError(f"dataset.sun_radius_deg must be > 0, got {self.sun_radius_deg}")
 
@@ -169,7 +181,8 @@ def render_frame(p: SynthParams, world, T_world_lidar: np.ndarray, i: int, k: in
                                 sun_radius_deg=p.sun_radius_deg)
     pts, ptc = render_lidar(world, T_world_lidar, rng, beams=p.lidar_beams, vfov=tuple(p.lidar_vfov),
                             azimuth_steps=p.lidar_azimuth_steps, max_range=p.lidar_max_range,
-                            range_noise=p.lidar_range_noise, dropout=p.lidar_dropout)
+                            range_noise=p.lidar_range_noise, dropout=p.lidar_dropout,
+                            min_range=p.lidar_min_range, body=p.robot_body, lidar_height=p.lidar_height)
     return image, pcls, pts, ptc
 
 

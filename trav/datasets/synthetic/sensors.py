@@ -110,11 +110,17 @@ def render_lidar(world: World, T_world_lidar: np.ndarray, rng: np.random.Generat
                  beams: int = 32, vfov: tuple[float, float] = (-25.0, 15.0),
                  azimuth_steps: int = 1024, max_range: float = 60.0, min_range: float = 0.8,
                  range_noise: float = 0.02, dropout: float = 0.02, intensity_noise: float = 0.03,
-                 water_dropout: float = 0.75, blade_share: float = 0.7) -> tuple[np.ndarray, np.ndarray]:
+                 water_dropout: float = 0.75, blade_share: float = 0.7,
+                 body: tuple[float, float, float] | None = None,
+                 lidar_height: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
     """Scan the world from ``T_world_lidar`` (4, 4).
 
     Returns ``(points (M, 4) float32 x, y, z, intensity in the LiDAR frame, classes (M,)
-    uint16)``; misses, returns closer than ``min_range`` and dropouts are omitted. Intensity
+    uint16)``; misses, returns closer than ``min_range``, beams the robot's own ``body``
+    blocks and dropouts are omitted. ``body``: ``(length, width, height)`` metres of a box
+    standing on the ground, centred under the LiDAR, which sits ``lidar_height`` above the
+    ground on top of it (the robot's body: a real LiDAR never sees the ground under the robot,
+    :func:`body_blocks`); ``None``: no body. Intensity
     is ``reflectivity(class) * |cos(incidence)| + noise`` in [0, 1]; water mostly drops the
     beam (specular) or returns weakly; range noise is Gaussian along the beam. In tall grass
     (class ``tall_grass``) a ``blade_share`` of the beams return from a blade 0.2-0.5 m above
@@ -124,6 +130,8 @@ def render_lidar(world: World, T_world_lidar: np.ndarray, rng: np.random.Generat
     R, o = T_world_lidar[:3, :3], T_world_lidar[:3, 3]
     hits = cast(world, o, d_l @ R.T, max_range)
     keep = hits.hit & (hits.t > min_range)
+    if body is not None:  # no rng draw: the noise streams stay aligned with the rays
+        keep &= ~body_blocks(d_l, hits.t, body, lidar_height)
     keep &= rng.random(len(d_l)) >= dropout
     water = hits.cls == CLS["puddle"]
     keep &= ~(water & (rng.random(len(d_l)) < water_dropout))
@@ -138,6 +146,28 @@ def render_lidar(world: World, T_world_lidar: np.ndarray, rng: np.random.Generat
     if tg.any():  # never in a world without tall grass: its rng stream stays as it was
         out[tg, :3] = _blade_returns(world, T_world_lidar, out[tg, :3], rng, blade_share)
     return out, cls.astype(np.uint16)
+
+
+def body_blocks(d: np.ndarray, t_hit: np.ndarray, body: tuple[float, float, float],
+                lidar_height: float) -> np.ndarray:
+    """(M,) bool: the ray from the LiDAR along ``d`` (M, 3) unit directions (LiDAR frame)
+    enters the robot's body box before its hit at range ``t_hit`` (M,) (``inf`` for a miss).
+
+    The box (``body`` = length along x, width along y, height, metres) stands on the ground
+    under the LiDAR: ``|x| <= L/2, |y| <= W/2, -lidar_height <= z <= height - lidar_height``
+    in the LiDAR frame (the synthetic robot's LiDAR sits over its base's centre, its axes the
+    base's). A slab test, vectorised over the rays."""
+    L, W, H = (float(v) for v in body)
+    if not 0 < H < lidar_height:
+        raise ValueError(f"the robot body's height must be in (0, lidar_height={lidar_height}) m: the LiDAR sits on top, got {H}")
+    lo = np.array([-L / 2, -W / 2, -lidar_height])
+    hi = np.array([L / 2, W / 2, H - lidar_height])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv = 1.0 / d
+        t1, t2 = lo * inv, hi * inv  # the origin (0) lies strictly inside the x / y slabs
+    t_in = np.nan_to_num(np.minimum(t1, t2), nan=-np.inf).max(1)
+    t_out = np.nan_to_num(np.maximum(t1, t2), nan=np.inf).min(1)
+    return (t_out >= np.maximum(t_in, 0.0)) & (t_in < np.where(np.isfinite(t_hit), t_hit, np.inf))
 
 
 def _blade_returns(world: World, T_world_lidar: np.ndarray, pts: np.ndarray, rng: np.random.Generator,
