@@ -124,8 +124,25 @@ map:                       # stages=[map]: traversability elevation map along ea
     w_step: ${oc.select:dataset.labeling.w_step,0.5}     # w_step
     w_slope: ${oc.select:dataset.labeling.w_slope,0.5}   # w_slope
     tau: ${oc.select:labeler.tau,80}                     # tau: percentile of step/slope under the robot = baseline b_g
-    footprint_radius: ${oc.select:dataset.footprint.radius,0.5}  # r: the cells under the robot that give b_g
-    baseline: footprint    # footprint (the labeler's b_g) | zero
+    footprint_radius: ${oc.select:dataset.footprint.radius,0.5}  # r: the robot's footprint (the cells it drives over)
+    # b_g (docs/deploy.md "The geometric layer's baseline"): a real LiDAR never sees the ground
+    # under the robot (min range, its own body), so the labeler's rule (the footprint, which it
+    # sees ahead) is taken looking back: driven = the tau-th percentile over the cells the robot
+    # has driven over, as the map saw them before it got there; before there are
+    # min_baseline_cells of them, ring = the ring_tau-th percentile over the observed cells within
+    # ring_radius whose height is within ring_height of the base's ground. No rule: the
+    # geometric layer is unknown (NaN), not 0. footprint: the cells under the robot now (the
+    # first version's rule) | ring | zero: b_g = 0.
+    # The numbers below (our choice) were chosen on synthetic dev worlds (dataset.seed=1,2, one
+    # sequence each: python -m experiments.map_blind_zone dataset.seed=1 dataset.num_sequences=1
+    # dataset.test_sequences=1 map.grid.KEY=...), never on the default world's test drive or the
+    # RELLIS-3D frame that docs/deploy.md reports (those are measurements, not tuning sets).
+    baseline: driven       # driven (falls back to ring) | ring | footprint | zero
+    driven_radius: 3.0     # m: driven-over cells this close to the base give b_g (the last ~3 m driven)
+    min_baseline_cells: 20 # a rule with fewer cells gives none (a quarter of a 0.5 m footprint's 78 cells)
+    ring_radius: 6.0       # m: the ring rule's cells (past the blind zone: ~2-3 m synthetic, ~4 m RELLIS-3D's Ouster)
+    ring_height: 0.3       # m: ... only those this close to the base's ground height (keeps bush and rock tops out)
+    ring_tau: 50           # percentile: low, so ground cells whose window reaches an obstacle's flank stay out
     w_geo: 0.5             # fused = w_geo * geo + (1 - w_geo) * semantic (TravFusion-style weighted mean; our choice)
 
 hydra:

@@ -132,7 +132,7 @@ def first_frames(cfg, n_frames: int) -> list[dict]:
         path = path[i0:i0 + m.n, j0:j0 + m.n] & (gt == 1)
         rows.append({"frame": k, "iou": acc.compute()["iou"] if ok.any() else float("nan"),
                      "valued": float(ok[seen].mean()) if seen.any() else 0.0,
-                     "b_step": m.b_step, "b_slope": m.b_slope,
+                     "b_step": m.b_step, "b_slope": m.b_slope, "rule": getattr(m, "baseline_source", "?"),
                      "path_valued": float(ok[path].mean()) if path.any() else float("nan"),
                      "path_free": float((geo[path & ok] >= 0.5).mean()) if (path & ok).any() else float("nan")})
     return rows
@@ -170,10 +170,10 @@ def main(argv: list[str] | None = None) -> None:
         print(f"(no RELLIS-3D sample at {a.rellis}: skipped)\n")
     cfg = compose(a.overrides)
     rows = first_frames(cfg, a.frames)
-    print("| frame | geo IoU (%) | observed cells with a value (%) | b_step (m) | b_slope (rad) | next 3 s of path: with a value (%) | of those free (%) |")
-    print("|---:|---:|---:|---:|---:|---:|---:|")
+    print("| frame | geo IoU (%) | observed cells with a value (%) | baseline rule | b_step (m) | b_slope (rad) | next 3 s of path: with a value (%) | of those free (%) |")
+    print("|---:|---:|---:|---|---:|---:|---:|---:|")
     for r in rows:
-        print(f"| {r['frame']} | {fmt(r['iou'])} | {fmt(r['valued'])} | {r['b_step']:.3f} | {r['b_slope']:.3f} | "
+        print(f"| {r['frame']} | {fmt(r['iou'])} | {fmt(r['valued'])} | {r['rule']} | {r['b_step']:.3f} | {r['b_slope']:.3f} | "
               f"{fmt(r['path_valued'])} | {fmt(r['path_free'])} |")
     if not a.no_drive:
         m = whole_drive(a.overrides)

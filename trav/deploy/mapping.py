@@ -29,8 +29,30 @@ Per scan (as elevation_mapping_cupy does, with its defaults where it has one)
    ``outlier_variance`` (moving objects and outliers fade instead of smearing the surface).
 3. Geometric layer from the map itself: step (max - min elevation) and slope (least-squares
    plane over the observed cells) in a ``geo_window`` square around each cell, scored with the
-   labeler's own ``T_geo`` (:func:`trav.geometry.terrain.t_geo_unit`, same ``c_*``, ``w_*``,
-   baselines = the ``tau``-th percentile over the cells under the robot's footprint).
+   labeler's own ``T_geo`` (:func:`trav.geometry.terrain.t_geo_unit`, same ``c_*``, ``w_*``)
+   against baselines ``b_g`` that say how rough the ground the robot drives on is (below).
+   While no baseline can be had, the layer is unknown (NaN), never scored against 0.
+
+Baselines (``baseline=``; docs/deploy.md "The geometric layer's baseline")
+-------------------------------------------------------------------------
+The labeler's ``b_g`` is the ``tau``-th percentile of step / slope over the robot's *future*
+footprint, which the LiDAR sees ahead. The map's analogue, the cells under the robot *now*,
+are the ones a real LiDAR never sees: its minimum range and the robot's own body hide a
+blind zone of a few metres around it (RELLIS-3D's Ouster: no ground within ~4 m). With
+``b_g = 0`` the ordinary roughness of grass or gravel reads as a step. So:
+
+* ``driven`` (default): the ``tau``-th percentile over the cells the robot has driven over
+  (a per-cell flag that moves with the grid, set under the footprint every scan) within
+  ``driven_radius`` of the base that the map had observed, i.e. as the map saw them before
+  the robot got there (the map remembers them). The labeler's rule, looking back instead of
+  ahead. With fewer than ``min_baseline_cells`` such cells (the first scans of a drive):
+* ``ring``: the ``ring_tau``-th percentile over the observed cells within ``ring_radius``
+  of the base whose height is within ``ring_height`` of the base's ground height: the
+  ground just outside the blind zone. The height gate keeps the tops of bushes and rocks out;
+  the low percentile keeps out the ground cells whose window reaches an obstacle's flank.
+* ``footprint``: the cells under the footprint now (the first version's rule; with a
+  blind zone it has no cells until the robot has driven a footprint's length).
+* ``zero``: ``b_g = 0``.
 4. Semantic layer: per-cell running mean of the network's per-point probabilities.
 5. Fused: ``w_geo * geo + (1 - w_geo) * sem`` where both exist, each alone where only one
    does (elevation_mapping_cupy's TravFusion: a weighted mean of the two).
@@ -53,8 +75,12 @@ from trav.geometry.terrain import t_geo_unit
 #: The layers :meth:`TraversabilityMap.layers` returns, each (n, n) float32.
 LAYERS = ("elevation", "variance", "geo_trav", "sem_trav", "trav", "observed_count")
 
-# channels of the shifted state: Kalman mean / variance, semantic sum / count, scans seen
-_ELEV, _VAR, _SEM_SUM, _SEM_CNT, _COUNT = range(5)
+#: ``baseline=`` options (see the module docstring).
+BASELINES = ("driven", "ring", "footprint", "zero")
+
+# channels of the shifted state: Kalman mean / variance, semantic sum / count, scans seen,
+# driven over (1 where the robot's footprint has been)
+_ELEV, _VAR, _SEM_SUM, _SEM_CNT, _COUNT, _DRIVEN = range(6)
 
 
 class TraversabilityMap:
@@ -72,8 +98,15 @@ class TraversabilityMap:
         geo_window: side of the step / slope window (m; rounded to an odd number of cells).
         min_window_cells: fewer observed cells in the window give no geometric value.
         c_step, c_slope, w_step, w_slope, tau: the labeler's ``T_geo`` parameters.
-        footprint_radius: radius (m) of the cells under the robot whose step / slope give
-            the baselines ``b_g``; ``baseline="zero"`` uses ``b_g = 0`` instead.
+        footprint_radius: radius (m) of the robot's footprint: the cells it drives over.
+        baseline: how ``b_g`` is found: ``driven`` (falling back to ``ring``), ``ring``,
+            ``footprint`` or ``zero`` (module docstring). After each update :attr:`b_step`,
+            :attr:`b_slope` hold the values used (NaN: none, the layer is unknown) and
+            :attr:`baseline_source` the rule that gave them (``"none"``: no rule could).
+        driven_radius: driven-over cells within this distance of the base give ``b_g`` (m).
+        min_baseline_cells: a rule with fewer cells gives no baseline.
+        ring_radius, ring_height, ring_tau: the ``ring`` rule's distance from the base (m),
+            height gate around the base's ground height (m) and percentile.
         w_geo: weight of the geometric layer in the fused layer.
     """
 
@@ -82,12 +115,13 @@ class TraversabilityMap:
                  min_range: float = 0.5, max_height: float = 1.5, ramp_slope: float = 0.3,
                  ramp_start: float = 1.0, geo_window: float = 1.0, min_window_cells: int = 4,
                  c_step: float = 0.1, c_slope: float = 0.15, w_step: float = 0.5, w_slope: float = 0.5,
-                 tau: float = 80.0, footprint_radius: float = 0.5, baseline: str = "footprint",
-                 w_geo: float = 0.5):
+                 tau: float = 80.0, footprint_radius: float = 0.5, baseline: str = "driven",
+                 driven_radius: float = 3.0, min_baseline_cells: int = 20, ring_radius: float = 6.0,
+                 ring_height: float = 0.3, ring_tau: float = 50.0, w_geo: float = 0.5):
         if resolution <= 0 or size < 3 * resolution:
             raise ValueError(f"map: need resolution > 0 and size >= 3 cells, got size={size}, resolution={resolution}")
-        if baseline not in ("footprint", "zero"):
-            raise ValueError(f"map.baseline must be 'footprint' or 'zero', got {baseline!r}")
+        if baseline not in BASELINES:
+            raise ValueError(f"map.baseline must be one of {', '.join(BASELINES)}, got {baseline!r}")
         if not 0.0 <= w_geo <= 1.0:
             raise ValueError(f"map.w_geo must be in [0, 1], got {w_geo}")
         self.resolution = float(resolution)
@@ -101,19 +135,24 @@ class TraversabilityMap:
         self.score = dict(c_step=float(c_step), c_slope=float(c_slope), w_step=float(w_step), w_slope=float(w_slope))
         self.tau, self.baseline, self.w_geo = float(tau), baseline, float(w_geo)
         n = self.n
-        self._state = torch.zeros(5, n, n, device=self.device)
+        self._state = torch.zeros(6, n, n, device=self.device)
         self._scratch = torch.empty_like(self._state)
         self._acc = torch.zeros(4, n * n + 1, device=self.device)  # per-scan bins + a "dropped" bin
         self._geo = torch.full((n, n), float("nan"), device=self.device)
         rr = self.resolution * (torch.arange(n, device=self.device) - n // 2)
         d2 = rr[:, None] ** 2 + rr[None, :] ** 2
         self._footprint = d2 <= max(float(footprint_radius), self.resolution) ** 2
+        self._near = d2 <= float(driven_radius) ** 2
+        self._ring = d2 <= float(ring_radius) ** 2
+        self.min_baseline_cells = max(1, int(min_baseline_cells))
+        self.ring_height, self.ring_tau = float(ring_height), float(ring_tau)
         self._ix0: int | None = None  # global cell index of column 0 / row 0
         self._iy0: int | None = None
         self.base_z = 0.0
         self.recentres = 0
         self.updates = 0
-        self.b_step = self.b_slope = 0.0
+        self.b_step = self.b_slope = float("nan")
+        self.baseline_source = "none"
 
     # ---- grid placement ----------------------------------------------------------------------
 
@@ -226,6 +265,7 @@ class TraversabilityMap:
         st[_ELEV] = torch.where(hit, new_h, h)
         st[_VAR] = torch.where(hit, new_v, v)
         st[_COUNT] += hit.float()
+        st[_DRIVEN].masked_fill_(self._footprint, 1.0)  # the base is the grid's centre cell
         if point_prob is not None:
             pp = torch.as_tensor(np.asarray(point_prob) if not torch.is_tensor(point_prob) else point_prob,
                                  dtype=torch.float32, device=dev)
@@ -262,15 +302,33 @@ class TraversabilityMap:
         b = (cyz * cxx - cxz * cxy) / det
         slope = torch.atan(torch.sqrt(a * a + b * b)).masked_fill_(~ok, float("nan"))
         step = (zmax - zmin).masked_fill_(~ok, float("nan"))
-        b_step = b_slope = 0.0
-        if self.baseline == "footprint":
-            under = self._footprint & ok
-            if bool(under.any()):
-                q = torch.tensor(self.tau / 100.0, device=self.device)
-                b_step = float(torch.quantile(step[under], q))
-                b_slope = float(torch.quantile(slope[under], q))
-        self.b_step, self.b_slope = b_step, b_slope
+        b_step, b_slope, source = self._baselines(step, slope, ok, E)
+        self.b_step, self.b_slope, self.baseline_source = b_step, b_slope, source
+        if source == "none":  # no baseline: unknown, not scored against 0
+            self._geo = torch.full_like(step, float("nan"))
+            return
         self._geo = t_geo_unit(step, slope, b_step=b_step, b_slope=b_slope, **self.score)
+
+    def _baselines(self, step: torch.Tensor, slope: torch.Tensor, ok: torch.Tensor,
+                   E: torch.Tensor) -> tuple[float, float, str]:
+        """``(b_step, b_slope, rule)`` by ``self.baseline`` (module docstring), NaN and
+        ``"none"`` where no rule has enough cells; ``ok``: cells with a step / slope, ``E``:
+        heights above the base's ground."""
+        if self.baseline == "zero":
+            return 0.0, 0.0, "zero"
+        if self.baseline == "footprint":
+            rules = [("footprint", self._footprint & ok, self.tau, 1)]
+        else:
+            ring = self._ring & ok & (E.abs() <= self.ring_height)
+            rules = [("ring", ring, self.ring_tau, self.min_baseline_cells)]
+            if self.baseline == "driven":
+                driven = (self._state[_DRIVEN] > 0) & self._near & ok
+                rules.insert(0, ("driven", driven, self.tau, self.min_baseline_cells))
+        for name, cells, tau, need in rules:
+            if int(cells.sum()) >= need:
+                q = torch.tensor(tau / 100.0, device=self.device)
+                return float(torch.quantile(step[cells], q)), float(torch.quantile(slope[cells], q)), name
+        return float("nan"), float("nan"), "none"
 
     # ---- reading ------------------------------------------------------------------------------
 
