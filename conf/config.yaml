@@ -133,10 +133,18 @@ map:                       # stages=[map]: traversability elevation map along ea
     # ring_radius whose height is within ring_height of the base's ground. No rule: the
     # geometric layer is unknown (NaN), not 0. footprint: the cells under the robot now (the
     # first version's rule) | ring | zero: b_g = 0.
-    # The numbers below (our choice) were chosen on synthetic dev worlds (dataset.seed=1,2, one
-    # sequence each: python -m experiments.map_blind_zone dataset.seed=1 dataset.num_sequences=1
-    # dataset.test_sequences=1 map.grid.KEY=...), never on the default world's test drive or the
-    # RELLIS-3D frame that docs/deploy.md reports (those are measurements, not tuning sets).
+    # The numbers below (our choice) were chosen on synthetic dev worlds, never on the default
+    # world's test drive or the RELLIS-3D frame that docs/deploy.md reports (measurements, not
+    # tuning sets): python -m experiments.map_blind_zone --rellis /none --no-drive --frames 8
+    # dataset.seed=1|2 dataset.num_sequences=1 dataset.test_sequences=1 [dataset.camouflage=50 |
+    # dataset.kind=urban|campus] map.grid.baseline=ring map.grid.ring_*=... The off-road dev
+    # worlds barely tell the ring's knobs apart (geo IoU of the first 8 frames within 1 point for
+    # ring_radius 4-8 m, ring_height 0.2-0.5 m, ring_tau 30-80, all 7-12 points above b_g = 0);
+    # ring_tau 80 is best there by under 1 point, but its baseline takes in the obstacles next to
+    # the robot: 0.18 m, a curb's height, beside the urban road, and twice the ground's value
+    # among camouflage blocks (0.13-0.21 m with ring_height 0.3-0.5). ring_tau 50 with
+    # ring_height 0.3 stays at the ground's own roughness (0.03 m urban, 0.06-0.07 m off-road,
+    # what the driven rule finds there: 0.05-0.07 m).
     baseline: driven       # driven (falls back to ring) | ring | footprint | zero
     driven_radius: 3.0     # m: driven-over cells this close to the base give b_g (the last ~3 m driven)
     min_baseline_cells: 20 # a rule with fewer cells gives none (a quarter of a 0.5 m footprint's 78 cells)

@@ -247,6 +247,7 @@ def run_map(ctx: RunContext) -> dict[str, float]:
     synthetic = hasattr(ds, "params") and mcfg.get("score", True)
     accs = {k: LabelMetricsAccumulator() for k in ("iou", "geo_iou", "sem_iou", "common_iou", "common_geo_iou", "common_sem_iou")}
     frames = skipped = recentres = n_seq = 0
+    sources: dict[str, int] = {}  # the geometric baseline's rule per frame (TraversabilityMap.baseline_source)
     t_update = 0.0
     split = str(mcfg.split)
     if split != "all" and getattr(ds, "sequences_override", None) is None and not getattr(ds, "split", True):
@@ -271,6 +272,7 @@ def run_map(ctx: RunContext) -> dict[str, float]:
             t0 = time.perf_counter()
             tmap.update(frame, pred)
             t_update += time.perf_counter() - t0
+            sources[tmap.baseline_source] = sources.get(tmap.baseline_source, 0) + 1
             mosaic.paste(tmap)
             seq_frames += 1
         frames += seq_frames
@@ -296,6 +298,7 @@ def run_map(ctx: RunContext) -> dict[str, float]:
     m = {"map/sequences": float(n_seq), "map/frames": float(frames), "map/skipped_no_pose": float(skipped),
          "map/recentres": float(recentres), "map/frames_from_png": float(preds.from_png),
          "map/frames_from_network": float(preds.from_network), "map/threshold": preds.threshold}
+    m.update({f"map/baseline_{k}_frames": float(v) for k, v in sorted(sources.items())})
     if frames:
         m["map/ms_per_update"] = 1e3 * t_update / frames
     if synthetic and accs["iou"].counts.sum():
