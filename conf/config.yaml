@@ -129,8 +129,9 @@ map:                       # stages=[map]: traversability elevation map along ea
     # under the robot (min range, its own body), so the labeler's rule (the footprint, which it
     # sees ahead) is taken looking back: driven = the tau-th percentile over the cells the robot
     # has driven over, as the map saw them before it got there; before there are
-    # min_baseline_cells of them, ring = the ring_tau-th percentile over the observed cells within
-    # ring_radius whose height is within ring_height of the base's ground. No rule: the
+    # min_baseline_cells of them, ring = over the observed cells within ring_radius whose height
+    # is within ring_height of the base's ground, the tau-th percentile mirrored from below the
+    # median (2 q50 - q(100 - tau): the upper half, where obstacle flanks lie, unused). No rule: the
     # geometric layer is unknown (NaN), not 0. footprint: the cells under the robot now (the
     # first version's rule) | ring | zero: b_g = 0.
     # The numbers below (our choice) were chosen on synthetic dev worlds, never on the default
@@ -139,18 +140,21 @@ map:                       # stages=[map]: traversability elevation map along ea
     # dataset.seed=1|2 dataset.num_sequences=1 dataset.test_sequences=1 [dataset.camouflage=50 |
     # dataset.kind=urban|campus] map.grid.baseline=ring map.grid.ring_*=... The off-road dev
     # worlds barely tell the ring's knobs apart (geo IoU of the first 8 frames within 1 point for
-    # ring_radius 4-8 m, ring_height 0.2-0.5 m, ring_tau 30-80, all 7-12 points above b_g = 0);
-    # ring_tau 80 is best there by under 1 point, but its baseline takes in the obstacles next to
-    # the robot: 0.18 m, a curb's height, beside the urban road, and twice the ground's value
-    # among camouflage blocks (0.13-0.21 m with ring_height 0.3-0.5). ring_tau 50 with
-    # ring_height 0.3 stays at the ground's own roughness (0.03 m urban, 0.06-0.07 m off-road,
-    # what the driven rule finds there: 0.05-0.07 m).
+    # ring_radius 4-8 m, ring_height 0.2-0.5 m, a plain percentile of 30-80, all 7-12 points above
+    # b_g = 0). A plain 80th percentile is best there by under 1 point, but takes in the obstacles
+    # next to the robot: 0.18 m, a curb's height, beside the urban road, and twice the ground's
+    # value among camouflage blocks (0.13-0.21 m with ring_height 0.3-0.5); the median stays at
+    # the ground's own roughness (0.03 m urban, 0.06-0.07 m off-road) but is below the labeler's
+    # percentile. The mirrored 80th percentile beat the median on the first 4 frames' IoU of all
+    # six dev worlds (by 0.1-0.9 points) and stays near the ground (0.03-0.04 m urban, 0.07-0.10 m
+    # off-road with blocks), so it is the ring's statistic, with ring_height 0.3.
     baseline: driven       # driven (falls back to ring) | ring | footprint | zero
-    driven_radius: 3.0     # m: driven-over cells this close to the base give b_g (the last ~3 m driven)
+    driven_radius: 1.0     # m: driven-over cells this close to the base give b_g (the footprint and the last ~0.5 m
+                           # driven; dev worlds: whole-drive geo IoU 88.8 / 86.5 at 1 m, 88.8 / 86.4 at 2-3 m, 88.8 / 86.3
+                           # at 5 m; a longer memory lags where the ground gets rougher)
     min_baseline_cells: 20 # a rule with fewer cells gives none (a quarter of a 0.5 m footprint's 78 cells)
     ring_radius: 6.0       # m: the ring rule's cells (past the blind zone: ~2-3 m synthetic, ~4 m RELLIS-3D's Ouster)
     ring_height: 0.3       # m: ... only those this close to the base's ground height (keeps bush and rock tops out)
-    ring_tau: 50           # percentile: low, so ground cells whose window reaches an obstacle's flank stay out
     w_geo: 0.5             # fused = w_geo * geo + (1 - w_geo) * semantic (TravFusion-style weighted mean; our choice)
 
 hydra:

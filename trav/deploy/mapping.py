@@ -46,10 +46,12 @@ blind zone of a few metres around it (RELLIS-3D's Ouster: no ground within ~4 m)
   ``driven_radius`` of the base that the map had observed, i.e. as the map saw them before
   the robot got there (the map remembers them). The labeler's rule, looking back instead of
   ahead. With fewer than ``min_baseline_cells`` such cells (the first scans of a drive):
-* ``ring``: the ``ring_tau``-th percentile over the observed cells within ``ring_radius``
-  of the base whose height is within ``ring_height`` of the base's ground height: the
-  ground just outside the blind zone. The height gate keeps the tops of bushes and rocks out;
-  the low percentile keeps out the ground cells whose window reaches an obstacle's flank.
+* ``ring``: over the observed cells within ``ring_radius`` of the base whose height is within
+  ``ring_height`` of the base's ground height (the ground just outside the blind zone), the
+  ``tau``-th percentile estimated from below the median, ``2 q50 - q(100 - tau)`` (for a
+  symmetric spread it equals the ``tau``-th percentile): the height gate keeps the tops of
+  bushes and rocks out, and the mirrored estimate ignores the upper half, where the ground
+  cells whose window reaches an obstacle's flank or a curb lie.
 * ``footprint``: the cells under the footprint now (the first version's rule; with a
   blind zone it has no cells until the robot has driven a footprint's length).
 * ``zero``: ``b_g = 0``.
@@ -105,8 +107,8 @@ class TraversabilityMap:
             :attr:`baseline_source` the rule that gave them (``"none"``: no rule could).
         driven_radius: driven-over cells within this distance of the base give ``b_g`` (m).
         min_baseline_cells: a rule with fewer cells gives no baseline.
-        ring_radius, ring_height, ring_tau: the ``ring`` rule's distance from the base (m),
-            height gate around the base's ground height (m) and percentile.
+        ring_radius, ring_height: the ``ring`` rule's distance from the base (m) and height
+            gate around the base's ground height (m).
         w_geo: weight of the geometric layer in the fused layer.
     """
 
@@ -116,8 +118,8 @@ class TraversabilityMap:
                  ramp_start: float = 1.0, geo_window: float = 1.0, min_window_cells: int = 4,
                  c_step: float = 0.1, c_slope: float = 0.15, w_step: float = 0.5, w_slope: float = 0.5,
                  tau: float = 80.0, footprint_radius: float = 0.5, baseline: str = "driven",
-                 driven_radius: float = 3.0, min_baseline_cells: int = 20, ring_radius: float = 6.0,
-                 ring_height: float = 0.3, ring_tau: float = 50.0, w_geo: float = 0.5):
+                 driven_radius: float = 1.0, min_baseline_cells: int = 20, ring_radius: float = 6.0,
+                 ring_height: float = 0.3, w_geo: float = 0.5):
         if resolution <= 0 or size < 3 * resolution:
             raise ValueError(f"map: need resolution > 0 and size >= 3 cells, got size={size}, resolution={resolution}")
         if baseline not in BASELINES:
@@ -145,7 +147,7 @@ class TraversabilityMap:
         self._near = d2 <= float(driven_radius) ** 2
         self._ring = d2 <= float(ring_radius) ** 2
         self.min_baseline_cells = max(1, int(min_baseline_cells))
-        self.ring_height, self.ring_tau = float(ring_height), float(ring_tau)
+        self.ring_height = float(ring_height)
         self._ix0: int | None = None  # global cell index of column 0 / row 0
         self._iy0: int | None = None
         self.base_z = 0.0
@@ -317,17 +319,22 @@ class TraversabilityMap:
         if self.baseline == "zero":
             return 0.0, 0.0, "zero"
         if self.baseline == "footprint":
-            rules = [("footprint", self._footprint & ok, self.tau, 1)]
+            rules = [("footprint", self._footprint & ok, 1)]
         else:
             ring = self._ring & ok & (E.abs() <= self.ring_height)
-            rules = [("ring", ring, self.ring_tau, self.min_baseline_cells)]
+            rules = [("ring", ring, self.min_baseline_cells)]
             if self.baseline == "driven":
                 driven = (self._state[_DRIVEN] > 0) & self._near & ok
-                rules.insert(0, ("driven", driven, self.tau, self.min_baseline_cells))
-        for name, cells, tau, need in rules:
-            if int(cells.sum()) >= need:
-                q = torch.tensor(tau / 100.0, device=self.device)
-                return float(torch.quantile(step[cells], q)), float(torch.quantile(slope[cells], q)), name
+                rules.insert(0, ("driven", driven, self.min_baseline_cells))
+        for name, cells, need in rules:
+            if int(cells.sum()) < need:
+                continue
+            if name == "ring":  # tau-th percentile mirrored from below the median: 2 q50 - q(100 - tau)
+                q = torch.tensor([0.5, 1.0 - self.tau / 100.0], device=self.device)
+                a, b = torch.quantile(step[cells], q), torch.quantile(slope[cells], q)
+                return float(2 * a[0] - a[1]), float(2 * b[0] - b[1]), name
+            q = torch.tensor(self.tau / 100.0, device=self.device)
+            return float(torch.quantile(step[cells], q)), float(torch.quantile(slope[cells], q)), name
         return float("nan"), float("nan"), "none"
 
     # ---- reading ------------------------------------------------------------------------------
