@@ -78,6 +78,46 @@ def point_scores(m, layer: np.ndarray, pts_world: np.ndarray) -> np.ndarray:
     return s
 
 
+def rellis_figure(root: Path, grids: dict[str, dict], path: Path) -> None:
+    """Top-down geometric layer of the RELLIS-3D frame, one panel per named grid setting, the
+    points of obstacle classes drawn over it (black) and the robot's footprint (blue)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from trav.datasets.rellis import RELLIS_CLASSES, RellisDataset
+    from trav.deploy.mapping import TraversabilityMap
+
+    ds = RellisDataset(root=str(root), base_height=1.2)
+    f = ds.sequences("all")[0][0]
+    obst = np.isin(f.point_classes, [k for k, v in RELLIS_CLASSES.items() if v in OBSTACLE_CLASSES])
+    fig, axes = plt.subplots(1, len(grids), figsize=(5.2 * len(grids), 4.6), squeeze=False, layout="constrained")
+    for ax, (name, grid) in zip(axes[0], grids.items(), strict=True):
+        m = TraversabilityMap(**grid)
+        m.update_points(f.points, np.eye(4), T_base_lidar=f.calib.T_base_lidar)
+        g = m.layers()["geo_trav"]
+        ox, oy = m.origin
+        ext = (ox, ox + m.n * m.resolution, oy, oy + m.n * m.resolution)
+        im = ax.imshow(np.ma.masked_invalid(g), origin="lower", extent=ext, vmin=0, vmax=1,
+                       cmap=plt.get_cmap("RdYlGn").with_extremes(bad="0.85"), interpolation="nearest")
+        p = f.points[obst]
+        ax.scatter(p[:, 0], p[:, 1], s=0.2, c="k", alpha=0.3, label="obstacle-class points")
+        ax.add_patch(plt.Circle((0, 0), 0.5, fill=False, color="royalblue", lw=1.5))
+        ax.set_xlim(-12, 15)
+        ax.set_ylim(-12, 12)
+        ax.set_title(f"{name}: b_step {m.b_step:.2f} m, b_slope {m.b_slope:.2f} rad ({m.baseline_source})", fontsize=9)
+        ax.set_xlabel("x forward (m)")
+        ax.set_aspect("equal")
+    axes[0][0].set_ylabel("y left (m)")
+    axes[0][0].legend(loc="lower left", fontsize=7, markerscale=20)
+    fig.colorbar(im, ax=list(axes[0]), fraction=0.03, label="geometric traversability (grey: unknown)")
+    fig.suptitle("RELLIS-3D frame 000104, one scan: the map's geometric layer (blue circle: the robot's footprint)")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 def rellis_row(root: Path, grid: dict) -> dict:
     from trav.datasets.rellis import RELLIS_CLASSES, RellisDataset
     from trav.deploy.mapping import TraversabilityMap
@@ -155,6 +195,7 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--rellis", type=Path, default=REPO.parent / "shared" / "data" / "rellis-3d-sample")
     ap.add_argument("--frames", type=int, default=6)
     ap.add_argument("--no-drive", action="store_true", help="skip the whole-drive map stage")
+    ap.add_argument("--figure", type=Path, help="also write the RELLIS frame's geometric layer, b = 0 beside these settings, here")
     ap.add_argument("overrides", nargs="*")
     a = ap.parse_args(argv)
     print(f"overrides: {' '.join(a.overrides) or '(none)'}\n")
@@ -166,6 +207,10 @@ def main(argv: list[str] | None = None) -> None:
               f"{r['b_step']:.3f} | {r['b_slope']:.3f} |")
         print(f"\n({r['n_trav']} traversable and {r['n_obst']} obstacle points in cells with a value; "
               f"{r['no_value']} in cells without)\n")
+        if a.figure:
+            g = grid_overrides(a.overrides)
+            rellis_figure(a.rellis, {"b = 0 (before)": {**g, "baseline": "zero"}, "these settings": g}, a.figure)
+            print(f"wrote {a.figure}\n")
     else:
         print(f"(no RELLIS-3D sample at {a.rellis}: skipped)\n")
     cfg = compose(a.overrides)
