@@ -1,7 +1,7 @@
 """The traversability map's geometric layer where the LiDAR cannot see the ground under the
 robot (issue 25): on the real RELLIS-3D sample frame and on the synthetic world's drive.
 
-``python -m experiments.map_blind_zone [--rellis DIR] [--frames N] [--no-drive] [OVERRIDE ...]``
+``python -m experiments.map_blind_zone [--rellis DIR] [--frames N] [--no-drive] [--figure PNG] [OVERRIDE ...]``
 
 OVERRIDEs are trav config overrides (``map.grid.baseline=zero``, ``dataset.seed=1``, ...);
 they apply to the synthetic part, and ``map.grid.*`` ones to the RELLIS part too. Prints
@@ -15,6 +15,7 @@ markdown tables:
    the adapter's traversable classes (GT 1: dirt, grass, asphalt, concrete, mud, rubble);
    obstacle points: the GT-0 classes with a shape (tree, bush, pole, vehicle, object,
    building, log, person, fence, barrier; water and puddles are flat and left out). Printed:
+   (``--figure PNG`` also draws its geometric layer with ``b = 0`` beside the settings given)
    the share of traversable points above 0.5, of obstacle points below 0.5, the ROC AUC of
    the score (traversable vs obstacle) and the baselines. **A measurement, never a tuning set.**
 2. **The first frames of the synthetic drive** (the test split's first sequence of the
