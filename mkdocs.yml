@@ -15,7 +15,9 @@ nav:
       - The folder format: folder-format.md
       - Bring your own robot: bring-your-own-robot.md
       - The synthetic world: synthetic-world.md
-  - Deploy: deploy.md
+  - Deploy:
+      - Predictor, map, export: deploy.md
+      - The ROS 2 node: ros2.md
   - Design: design.md
   - Mutation check: mutation.md
   - API reference:
