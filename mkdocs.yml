@@ -10,6 +10,7 @@ theme:
     - content.code.copy
 nav:
   - Home: index.md
+  - Using trav: usage.md
   - Data:
       - Datasets: datasets.md
       - The folder format: folder-format.md
@@ -18,8 +19,12 @@ nav:
   - Deploy:
       - Predictor, map, export: deploy.md
       - The ROS 2 node: ros2.md
-  - Design: design.md
-  - Mutation check: mutation.md
+  - Results: results.md
+  - Benchmarks: benchmarks.md
+  - Development:
+      - Design: design.md
+      - Tests and plugins: development.md
+      - Mutation check: mutation.md
   - API reference:
       - Predictor: api/predictor.md
       - TraversabilityMap: api/mapping.md
