@@ -72,11 +72,8 @@ def test_the_graph_sees_imports():
     assert "experiments.runs" in g["experiments.tables"] and "trav.errors" in g["trav.io"]
 
 
-# the synthetic world's two circles (issue 24), listed until they are broken up
-KNOWN = [["trav.datasets.synthetic.scene_campus", "trav.datasets.synthetic.scene_offroad",
-          "trav.datasets.synthetic.scene_urban", "trav.datasets.synthetic.scenes",
-          "trav.datasets.synthetic.traps"],
-         ["trav.datasets.synthetic.sensors", "trav.datasets.synthetic.shadows"]]
+# circles listed here are known and waiting to be broken up (issue 24 broke the last three)
+KNOWN: list[list[str]] = []
 
 
 def test_no_import_circle():

@@ -168,3 +168,13 @@ def cast(world: World, o: np.ndarray, d: np.ndarray, max_range: float, **march_k
         normal[hh] = world.normal_at(p[hh, 0], p[hh, 1])
     cls[~hit], inst[~hit] = 0, 0
     return Hits(t=t, hit=hit, point=p, normal=normal, cls=cls, inst=inst)
+
+
+def camera_rays(K: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+    """(H*W, 3) float64 unit ray directions in the OpenCV camera frame, one per pixel centre
+    (row-major: pixel ``(u=col, v=row)`` is ray ``v * W + u``)."""
+    W, H = size
+    u, v = np.meshgrid(np.arange(W, dtype=np.float64), np.arange(H, dtype=np.float64))
+    pix = np.stack([u.ravel(), v.ravel(), np.ones(W * H)], 1)
+    rays = pix @ np.linalg.inv(K).T
+    return rays / np.linalg.norm(rays, axis=1, keepdims=True)

@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from trav.datasets.synthetic.drive import Route
-from trav.datasets.synthetic.scenes import add_tree, patch_coords, scatter, terrain
+from trav.datasets.synthetic.scene_parts import add_tree, patch_coords, scatter, terrain
 from trav.datasets.synthetic.textures import CLS, fbm
 from trav.datasets.synthetic.world import World, dome, rounded_box
 

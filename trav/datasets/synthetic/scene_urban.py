@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from trav.datasets.synthetic.drive import Route
-from trav.datasets.synthetic.scenes import add_tree, terrain
+from trav.datasets.synthetic.scene_parts import add_tree, terrain
 from trav.datasets.synthetic.textures import CLS
 from trav.datasets.synthetic.world import World, rounded_box
 

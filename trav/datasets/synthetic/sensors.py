@@ -8,7 +8,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from trav.datasets.synthetic.render import cast
+from trav.datasets.synthetic.render import camera_rays, cast
 from trav.datasets.synthetic.shadows import sun_visibility
 from trav.datasets.synthetic.textures import (
     CLS,
@@ -18,16 +18,6 @@ from trav.datasets.synthetic.textures import (
     surface_albedo,
 )
 from trav.datasets.synthetic.world import World
-
-
-def camera_rays(K: np.ndarray, size: tuple[int, int]) -> np.ndarray:
-    """(H*W, 3) float64 unit ray directions in the OpenCV camera frame, one per pixel centre
-    (row-major: pixel ``(u=col, v=row)`` is ray ``v * W + u``)."""
-    W, H = size
-    u, v = np.meshgrid(np.arange(W, dtype=np.float64), np.arange(H, dtype=np.float64))
-    pix = np.stack([u.ravel(), v.ravel(), np.ones(W * H)], 1)
-    rays = pix @ np.linalg.inv(K).T
-    return rays / np.linalg.norm(rays, axis=1, keepdims=True)
 
 
 def render_camera(world: World, T_world_cam: np.ndarray, K: np.ndarray, size: tuple[int, int],

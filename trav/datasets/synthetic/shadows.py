@@ -127,8 +127,7 @@ def sun_map(world: World, T_world_cam: np.ndarray, K: np.ndarray, size: tuple[in
     the surface seen there sees (0 in a cast shadow or on a face turned from the sun), NaN
     where the ray hits nothing (sky, beyond ``max_range``). The same rays and shading test as
     ``sensors.render_camera``, for scoring predictions in and out of shadow."""
-    from trav.datasets.synthetic.render import cast
-    from trav.datasets.synthetic.sensors import camera_rays
+    from trav.datasets.synthetic.render import camera_rays, cast
 
     W, H = size
     d = camera_rays(K, size) @ T_world_cam[:3, :3].T

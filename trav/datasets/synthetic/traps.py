@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from trav.datasets.synthetic.drive import Route
-from trav.datasets.synthetic.scenes import patch_coords, scatter
+from trav.datasets.synthetic.scene_parts import patch_coords, scatter
 from trav.datasets.synthetic.textures import CLS, fbm
 from trav.datasets.synthetic.world import World
 
