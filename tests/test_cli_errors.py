@@ -135,8 +135,10 @@ def _check(returncode: int, stderr: str, names: str) -> None:
 @pytest.fixture
 def quiet_env(monkeypatch):
     """No full-error switch; the root logger as it was (Hydra's job logging adds handlers)."""
+    # set, not deleted: cli() sets HYDRA_FULL_ERROR=1 for Hydra, and monkeypatch restores only
+    # what it set (a later test in this process would otherwise see full errors switched on)
     for k in ("HYDRA_FULL_ERROR", "TRAV_FULL_ERROR", "TRAV_USER_HYDRA_FULL_ERROR"):
-        monkeypatch.delenv(k, raising=False)
+        monkeypatch.setenv(k, "0")
     root = logging.getLogger()
     handlers, level = root.handlers[:], root.level
     yield monkeypatch
