@@ -1,6 +1,6 @@
 """Benchmark of one traversability-map update (``trav.deploy.mapping``) per scan.
 
-Run: ``python bench/map_update.py [--repeats 30] [--device cpu|cuda]``. Default grid
+Run: ``python bench/map_update.py [--repeats 30] [--device cpu|cuda] [--baselines]``. Default grid
 (``conf/config.yaml`` ``map.grid``: 30 m x 30 m at 0.1 m), an Ouster-like 64 x 2048 scan
 (``bench/geometry.py``'s synthetic scene, 1 % NaN no-returns) with a per-point probability, the
 robot driving 0.15 m per scan (1.5 m/s at 10 Hz, so the grid shifts most scans), one CPU
@@ -90,6 +90,31 @@ def bench_map_update(repeats: int = 30, device: str = "cpu", rows: int = 64, col
             row("layers() to numpy (not per scan)", layers)]
 
 
+def bench_baselines(repeats: int = 25, device: str = "cpu", warmup: int = 3,
+                    baselines: tuple[str, ...] = ("footprint", "driven", "zero")) -> list[dict]:
+    """One map per ``map.grid.baseline`` rule, updated in turn on the same scan (interleaved,
+    so a busy machine slows them alike: compare the rows, not their absolute times). Returns
+    rows ``{"what", "median_ms", "p90_ms", "device", "points"}``."""
+    torch.set_num_threads(1)
+    pts = ouster_scan()
+    maps = {b: TraversabilityMap(**DEFAULT_GRID, device=device, baseline=b) for b in baselines}
+    poses = {b: np.eye(4) for b in baselines}
+    times: dict[str, list[float]] = {b: [] for b in baselines}
+    for k in range(warmup + repeats):
+        for b, m in maps.items():
+            poses[b][0, 3] += 0.15
+            poses[b][2, 3] = 1.0
+            _sync(device)
+            t0 = time.perf_counter()
+            m.update_points(pts, poses[b], lidar_height=1.0)
+            _sync(device)
+            if k >= warmup:
+                times[b].append(time.perf_counter() - t0)
+    return [{"what": f"map update, baseline={b}", "median_ms": float(np.median(1e3 * np.asarray(t))),
+             "p90_ms": float(np.percentile(1e3 * np.asarray(t), 90)), "device": device, "points": len(pts)}
+            for b, t in times.items()]
+
+
 def format_rows(rows: list[dict]) -> str:
     n = m = rows[0]["points"]
     head = f"Map update, {DEFAULT_GRID['size']:.0f} m x {DEFAULT_GRID['size']:.0f} m at {DEFAULT_GRID['resolution']} m, {n} points ({m // 2048}x2048), {rows[0]['device']}, 1 thread"
@@ -102,7 +127,12 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=30)
     ap.add_argument("--device", default="cpu")
+    ap.add_argument("--baselines", action="store_true",
+                    help="instead: the update per map.grid.baseline rule, interleaved (an A/B of their cost)")
     args = ap.parse_args()
+    if args.baselines:
+        print(format_rows(bench_baselines(args.repeats, args.device)))
+        return
     print(format_rows(bench_map_update(args.repeats, args.device)))
 
 
