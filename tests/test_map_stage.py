@@ -44,6 +44,10 @@ def test_map_on_synthetic_scored_against_bev_gt(world: Path, tmp_path: Path):
     for k in ("map/iou", "map/fpr", "map/fnr", "map/geo_iou", "map/sem_iou", "map/common_iou"):
         assert 0.0 <= m[k] <= 1.0, k
     assert m["map/cells"] > 1000
+    # every frame's geometric baseline came from some rule (the default: driven, else ring)
+    rules = {k: v for k, v in m.items() if k.startswith("map/baseline_")}
+    assert sum(rules.values()) == n and set(rules) <= {"map/baseline_driven_frames", "map/baseline_ring_frames",
+                                                      "map/baseline_none_frames"}
     assert m["map/sem_iou"] > 0.5  # a perfect network's labels, carried into the map by the scan
     seq = build_dataset(cfg.dataset).sequence_names("test")[0]
     d = out / "map" / seq
