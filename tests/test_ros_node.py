@@ -46,7 +46,7 @@ def live(trained, tmp_path_factory):  # noqa: F811
         rc = player.wait(timeout=150)
         assert rc == 0, (tmp / "play.log").read_text() + (tmp / "node.log").read_text()
         wait_for(lambda: col.count("traversability") >= N_FRAMES, 10)
-        time.sleep(1.5)  # the last map and a diagnostics message after it
+        wait_for(lambda: _settled(col), 15)  # the last map, and diagnostics sent after it
         seq = FolderDataset(root=str(root)).load_sequence("s0")
         yield SimpleNamespace(col=col, node=node, log=tmp / "node.log", seq=seq, ckpt=trained)
     finally:
@@ -57,6 +57,18 @@ def live(trained, tmp_path_factory):  # noqa: F811
             except subprocess.TimeoutExpired:
                 node.kill()
         col.close()
+
+
+def _settled(col) -> bool:
+    """The node has published the map of its last frame and diagnostics that count it."""
+    from trav.ros.diagnostics import diagnostics_values
+
+    with col.lock:
+        if not (col.got["traversability"] and col.got["map"] and col.got["diagnostics"]):
+            return False
+        last = max(_stamp(m) for m in col.got["traversability"])
+        d = diagnostics_values(col.got["diagnostics"][-1])
+        return abs(_stamp(col.got["map"][-1]) - last) < 1e-6 and d["map_updates"] >= len(col.got["traversability"])
 
 
 def _stamp(msg) -> float:
