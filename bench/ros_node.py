@@ -157,6 +157,7 @@ def main() -> None:
     if last:
         print(f"{'node step ms (last 100)':28s} p50 {last['step_ms_p50']:.1f}  p90 {last['step_ms_p90']:.1f}   "
               f"(decode + predict + publish; pair complete to publish p50 {last['wait_ms_p50']:.1f}  p90 {last['wait_ms_p90']:.1f})")
+        print(f"{'node map update ms':28s} p50 {last['map_ms_p50']:.1f}  p90 {last['map_ms_p90']:.1f}   (after the image is out)")
     print(f"{'node CPU use':28s} {100 * (c1 - c0) / (t1 - t0):.0f}% of one core (player: {100 * (p1 - p0) / (t1 - t0):.0f}%); "
           f"{1e3 * (c1 - c0) / max(1, len(got)):.0f} ms of CPU per frame processed (the budget at {args.hz:g} Hz: "
           f"{1e3 / args.hz:.0f} ms)")

@@ -14,7 +14,9 @@
 * ``wait_ms_p50`` / ``wait_ms_p90``: from the pair's arrival (the later of image and scan)
   to that publication: the node's own latency;
 * ``stamp_age_ms_p50`` / ``_p90``: wall clock minus the camera stamp at publication (an
-  end-to-end latency when the sensors stamp with the wall clock).
+  end-to-end latency when the sensors stamp with the wall clock);
+* ``map_ms_p50`` / ``_p90``: one map update (``TraversabilityMap.update``), after the
+  traversability image is out.
 
 Level OK, WARN when anything was dropped, skipped or had no pose.
 """
@@ -54,6 +56,7 @@ class Stats:
         self.step: deque[float] = deque(maxlen=window)
         self.wait: deque[float] = deque(maxlen=window)
         self.age: deque[float] = deque(maxlen=window)
+        self.map_s: deque[float] = deque(maxlen=window)
 
     def published(self, stamp: float, step_s: float, wait_s: float) -> None:
         self.frames += 1
@@ -77,7 +80,8 @@ def diagnostics_msg(node, stamp):
             "step_ms_last": s.step[-1] * 1e3 if s.step else float("nan"),
             "step_ms_p50": s.pct(s.step, 50), "step_ms_p90": s.pct(s.step, 90),
             "wait_ms_p50": s.pct(s.wait, 50), "wait_ms_p90": s.pct(s.wait, 90),
-            "stamp_age_ms_p50": s.pct(s.age, 50), "stamp_age_ms_p90": s.pct(s.age, 90)}
+            "stamp_age_ms_p50": s.pct(s.age, 50), "stamp_age_ms_p90": s.pct(s.age, 90),
+            "map_ms_p50": s.pct(s.map_s, 50), "map_ms_p90": s.pct(s.map_s, 90)}
     bad = q.dropped + q.unpaired + s.skipped + s.no_pose
     st = DiagnosticStatus(level=DiagnosticStatus.WARN if bad else DiagnosticStatus.OK, name="trav",
                           message=f"{s.frames} frames, {q.dropped} dropped, {s.skipped} skipped, {s.no_pose} without pose",

@@ -257,7 +257,9 @@ class TravNode(Node):
             return True
         frame = Frame(image=job["rgb"], points=job["points"], calib=self.calib, pose=pose, timestamp=job["t"],
                       sequence="live", index=self.stats.map_updates, frame_id=str(self.stats.map_updates))
+        t0 = time.perf_counter()
         self.map.update(frame, job["pred"])
+        self.stats.map_s.append(time.perf_counter() - t0)
         self.stats.map_updates += 1
         self._map_stamp, self._map_dirty = job["stamp"], True
         return True
