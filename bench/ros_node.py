@@ -82,7 +82,8 @@ def main() -> None:
 
     env = dict(os.environ)
     env.pop("ROS_LOCALHOST_ONLY", None)
-    env.update(ROS_DOMAIN_ID=str(1 + os.getpid() % 100), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")  # SUBNET: Fast DDS may use shared memory
+    env.update(ROS_DOMAIN_ID=str(1 + os.getpid() % 100),
                PYTHONPATH=os.pathsep.join(filter(None, [str(REPO), os.environ.get("PYTHONPATH")])),
                OMP_NUM_THREADS=str(args.threads))
     os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})

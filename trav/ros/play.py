@@ -232,6 +232,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"trav.ros.play: {player.frames} frames published in {time.time() - wall0:.1f} s", file=sys.stderr)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except Exception:
+        if rclpy.ok():
+            raise  # a bug; after SIGINT a publish on the closed context fails, which is the end
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
