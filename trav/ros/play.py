@@ -190,8 +190,12 @@ def load_events(args, conf: dict):
 
 
 def main(argv: list[str] | None = None) -> int:
-    import rclpy
-    from rclpy.executors import ExternalShutdownException
+    try:
+        import rclpy
+        from rclpy.executors import ExternalShutdownException
+    except ImportError:
+        print("trav: error: trav.ros needs rclpy: pip install -e '.[ros]' (or source a ROS 2 install)", file=sys.stderr)
+        return 1
 
     args = parse_args(sys.argv[1:] if argv is None else argv)
     conf = _conf()
