@@ -12,9 +12,11 @@ training size ``train.image_size`` (the speed does not depend on the weights).
 Prints: end-to-end latency (the camera stamp, i.e. when the player published the image, to
 the traversability image arriving here) p50 / p90 / p99 in ms, the node's own step time
 (decode + predict + publish), frames received and dropped, and the node's CPU use (its user +
-system time over the wall time: 100% = one core) and its CPU time per frame processed (which
-machine load hardly changes: the node fits one core at 10 Hz when it is under 100 ms). Goals
-(issue 20): p90 <= 100 ms, nothing dropped at 10 Hz.
+system time over the wall time: 100% = one core) and its CPU time per frame processed (less
+sensitive to the machine's load than the latencies, though not immune: 83 ms quiet, 101 ms
+at load 4.3 here; the node fits one core at 10 Hz while it stays under 100 ms). Goals
+(issue 20): p90 <= 100 ms, nothing dropped at 10 Hz. ``ROS_AUTOMATIC_DISCOVERY_RANGE`` set
+in the environment is kept (default LOCALHOST).
 """
 
 from __future__ import annotations
