@@ -12,9 +12,11 @@ training size ``train.image_size`` (the speed does not depend on the weights).
 Prints: end-to-end latency (the camera stamp, i.e. when the player published the image, to
 the traversability image arriving here) p50 / p90 / p99 in ms, the node's own step time
 (decode + predict + publish), frames received and dropped, and the node's CPU use (its user +
-system time over the wall time: 100% = one core) and its CPU time per frame processed (which
-machine load hardly changes: the node fits one core at 10 Hz when it is under 100 ms). Goals
-(issue 20): p90 <= 100 ms, nothing dropped at 10 Hz.
+system time over the wall time: 100% = one core) and its CPU time per frame processed (less
+sensitive to the machine's load than the latencies, though not immune: 83 ms quiet, 101 ms
+at load 4.3 here; the node fits one core at 10 Hz while it stays under 100 ms). Goals
+(issue 20): p90 <= 100 ms, nothing dropped at 10 Hz. ``ROS_AUTOMATIC_DISCOVERY_RANGE`` set
+in the environment is kept (default LOCALHOST).
 """
 
 from __future__ import annotations
@@ -82,7 +84,8 @@ def main() -> None:
 
     env = dict(os.environ)
     env.pop("ROS_LOCALHOST_ONLY", None)
-    env.update(ROS_DOMAIN_ID=str(1 + os.getpid() % 100), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")  # SUBNET: Fast DDS may use shared memory
+    env.update(ROS_DOMAIN_ID=str(1 + os.getpid() % 100),
                PYTHONPATH=os.pathsep.join(filter(None, [str(REPO), os.environ.get("PYTHONPATH")])),
                OMP_NUM_THREADS=str(args.threads))
     os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
@@ -157,6 +160,7 @@ def main() -> None:
     if last:
         print(f"{'node step ms (last 100)':28s} p50 {last['step_ms_p50']:.1f}  p90 {last['step_ms_p90']:.1f}   "
               f"(decode + predict + publish; pair complete to publish p50 {last['wait_ms_p50']:.1f}  p90 {last['wait_ms_p90']:.1f})")
+        print(f"{'node map update ms':28s} p50 {last['map_ms_p50']:.1f}  p90 {last['map_ms_p90']:.1f}   (after the image is out)")
     print(f"{'node CPU use':28s} {100 * (c1 - c0) / (t1 - t0):.0f}% of one core (player: {100 * (p1 - p0) / (t1 - t0):.0f}%); "
           f"{1e3 * (c1 - c0) / max(1, len(got)):.0f} ms of CPU per frame processed (the budget at {args.hz:g} Hz: "
           f"{1e3 / args.hz:.0f} ms)")

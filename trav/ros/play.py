@@ -190,8 +190,12 @@ def load_events(args, conf: dict):
 
 
 def main(argv: list[str] | None = None) -> int:
-    import rclpy
-    from rclpy.executors import ExternalShutdownException
+    try:
+        import rclpy
+        from rclpy.executors import ExternalShutdownException
+    except ImportError:
+        print("trav: error: trav.ros needs rclpy: pip install -e '.[ros]' (or source a ROS 2 install)", file=sys.stderr)
+        return 1
 
     args = parse_args(sys.argv[1:] if argv is None else argv)
     conf = _conf()
@@ -232,6 +236,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"trav.ros.play: {player.frames} frames published in {time.time() - wall0:.1f} s", file=sys.stderr)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except Exception:
+        if rclpy.ok():
+            raise  # a bug; after SIGINT a publish on the closed context fails, which is the end
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
