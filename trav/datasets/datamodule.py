@@ -32,8 +32,9 @@ import torch
 from torch.utils.data import DataLoader
 from torch.utils.data import Dataset as TorchDataset
 
-from trav.data import Sequence
+from trav.data import Frame, Sequence
 from trav.datasets.inputs import frame_inputs, normalise_image
+from trav.labelers.base import LabelResult
 from trav.labelers.store import LabelStore
 from trav.losses.refined import mask_conflicts
 
@@ -52,6 +53,48 @@ def rasterise_sparse(uv: np.ndarray, labels: np.ndarray, size_hw: tuple[int, int
     v = np.clip(np.floor(uv[:, 1] * scale[1]).astype(np.int64), 0, H - 1)
     order = np.argsort(-labels.astype(np.int64), kind="stable")  # ones first, zeros overwrite
     out[v[order], u[order]] = labels[order]
+    return out
+
+
+def frame_item(frame: Frame, label: LabelResult | None, *, image_size: Seq[int], mean: np.ndarray,
+               std: np.ndarray, sparse_dilation: int = 5, augment=None) -> dict[str, torch.Tensor]:
+    """One frame and its label -> the batch contract's item (the module docstring's keys and
+    shapes, at ``image_size`` = (W, H)). The one function the datamodule and the online learner
+    (:mod:`trav.deploy.online`) build their training items with.
+
+    Args:
+        frame: the frame (image at the camera's resolution, raw scan, calib, optional GT / ego).
+        label: its :class:`~trav.labelers.base.LabelResult` at the camera's resolution (``None``:
+            all-255 labels, for GT-only evaluation).
+        mean, std: (3, 1, 1) float32 RGB normalisation of the image encoder.
+        sparse_dilation: radius (px at ``image_size``) of the refined-loss mask's dilation.
+        augment: optional ``(image, lidar, maps) -> (image, lidar, maps)`` applied before the
+            refined-loss mask (``LabelledFrames._augment``).
+    """
+    W0, H0 = frame.calib.image_size
+    W, H = int(image_size[0]), int(image_size[1])
+    sx, sy = W / W0, H / H0
+    inputs = frame_inputs(frame.image, frame.points, frame.calib, (W, H))
+    image, lidar = inputs.image, inputs.lidar
+    if label is not None:
+        dense = cv2.resize(label.dense, (W, H), interpolation=cv2.INTER_NEAREST)
+        sparse = rasterise_sparse(label.sparse_uv, label.sparse_labels, (H, W), (sx, sy))
+    else:
+        dense = np.full((H, W), IGNORE, np.uint8)
+        sparse = dense.copy()
+    has_gt = frame.gt is not None
+    gt = cv2.resize(frame.gt, (W, H), interpolation=cv2.INTER_NEAREST) if has_gt else np.full((H, W), IGNORE, np.uint8)
+    maps = {"dense": dense, "sparse": sparse, "gt": gt}
+    if frame.ego_mask is not None:  # the robot's body: ignored by the loss and the metrics
+        ego = cv2.resize(frame.ego_mask.astype(np.uint8), (W, H), interpolation=cv2.INTER_NEAREST) > 0
+        maps = {n: np.where(ego, np.uint8(IGNORE), m).astype(np.uint8) for n, m in maps.items()}
+    if augment is not None:
+        image, lidar, maps = augment(image, lidar, maps)
+    maps["dense_masked"] = mask_conflicts(maps["dense"], maps["sparse"], radius=sparse_dilation)
+    img = normalise_image(image, mean, std)
+    out = {"image": torch.from_numpy(np.ascontiguousarray(img)), "lidar": torch.from_numpy(np.ascontiguousarray(lidar))}
+    out.update({n: torch.from_numpy(np.ascontiguousarray(m)) for n, m in maps.items()})
+    out["valid_gt"] = torch.tensor(has_gt)
     return out
 
 
@@ -99,32 +142,10 @@ class LabelledFrames(TorchDataset):
     def __getitem__(self, j: int) -> dict[str, torch.Tensor]:
         k, i = self.index[j]
         frame = self.sequences[k][i]
-        W0, H0 = frame.calib.image_size
-        W, H = self.size
-        sx, sy = W / W0, H / H0
-        inputs = frame_inputs(frame.image, frame.points, frame.calib, self.size)
-        image, lidar = inputs.image, inputs.lidar
-        if self.store is not None:
-            lab = self.store.load(self.key(k, i))
-            dense = cv2.resize(lab.dense, (W, H), interpolation=cv2.INTER_NEAREST)
-            sparse = rasterise_sparse(lab.sparse_uv, lab.sparse_labels, (H, W), (sx, sy))
-        else:
-            dense = np.full((H, W), IGNORE, np.uint8)
-            sparse = dense.copy()
-        has_gt = frame.gt is not None
-        gt = cv2.resize(frame.gt, (W, H), interpolation=cv2.INTER_NEAREST) if has_gt else np.full((H, W), IGNORE, np.uint8)
-        maps = {"dense": dense, "sparse": sparse, "gt": gt}
-        if frame.ego_mask is not None:  # the robot's body: ignored by the loss and the metrics
-            ego = cv2.resize(frame.ego_mask.astype(np.uint8), (W, H), interpolation=cv2.INTER_NEAREST) > 0
-            maps = {n: np.where(ego, np.uint8(IGNORE), m).astype(np.uint8) for n, m in maps.items()}
-        if self.augment:
-            image, lidar, maps = self._augment(image, lidar, maps)
-        maps["dense_masked"] = mask_conflicts(maps["dense"], maps["sparse"], radius=self.sparse_dilation)
-        img = normalise_image(image, self.mean, self.std)
-        out = {"image": torch.from_numpy(np.ascontiguousarray(img)), "lidar": torch.from_numpy(np.ascontiguousarray(lidar))}
-        out.update({n: torch.from_numpy(np.ascontiguousarray(m)) for n, m in maps.items()})
-        out["valid_gt"] = torch.tensor(has_gt)
-        return out
+        lab = self.store.load(self.key(k, i)) if self.store is not None else None
+        return frame_item(frame, lab, image_size=self.size, mean=self.mean, std=self.std,
+                          sparse_dilation=self.sparse_dilation,
+                          augment=self._augment if self.augment else None)
 
     def _augment(self, image, lidar, maps):
         rng = self.rng
