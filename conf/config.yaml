@@ -22,6 +22,8 @@ defaults:
 # paper's pipeline: label the training split, train on the labels, evaluate on the test split's
 # GT). predict: a checkpoint over a drive, GT and poses not needed (PNGs, figures, video, fps);
 # map: the traversability elevation map along each drive (needs poses; paper Sec. IV-E).
+# adapt: learn while driving (issue 21): a drive replayed as a stream, the network adapted
+# online on its own labels, frozen vs adapting IoU over driven time (docs/online.md).
 stages: [label, train, eval]
 
 seed: 0             # drives network init and data order (the labels do not depend on it)
@@ -129,6 +131,33 @@ map:                       # stages=[map]: traversability elevation map along ea
     footprint_radius: ${oc.select:dataset.footprint.radius,0.5}  # r: the cells under the robot that give b_g
     baseline: footprint    # footprint (the labeler's b_g) | zero
     w_geo: 0.5             # fused = w_geo * geo + (1 - w_geo) * semantic (TravFusion-style weighted mean; our choice)
+
+adapt:                     # stages=[adapt]: learn while driving (trav/deploy/online.py, docs/online.md; issue 21)
+  checkpoint: null         # the starting network (e.g. trained on another world); null: from scratch (model=..., seed)
+  offline_checkpoint: null # optional ceiling: a network trained offline on this world's labels (stages=[label,train]);
+                           # with it the stage reports its IoU and adapt/gap_closed
+  split: train             # the drive: this split's sequences, replayed one after another as one stream
+  held_out_split: test     # the held-out sequences of the same world (scored, never trained on)
+  held_out_frames: 8       # held-out frames scored per evaluation, spread evenly (0: all)
+  device: cpu              # where the predictor and the training copy run (auto | cpu | cuda ...)
+  realtime: false          # false: simulated clock (results independent of the machine's speed);
+                           # true: the drive replayed at camera rate, the learner on its background thread (real lag)
+  ring: 64                 # frames kept waiting for their look-ahead (at 2 Hz: 32 s; must exceed the labeler's horizon)
+  replay: 256              # labelled frames kept for training (each ~ 40 bytes per pixel at train.image_size)
+  policy: fifo             # replay eviction: fifo (follows the scene) | reservoir (a uniform sample of the whole drive)
+  batch_size: 4            # replay items per gradient step
+  lr: 1.0e-4               # AdamW, constant (a tenth of the offline training's train.lr: fine-tuning; our choice)
+  weight_decay: ${train.weight_decay}
+  steps_per_s: 2.0         # gradient steps per second of drive (the compute budget; our choice)
+  labels_per_s: null       # labels per second of drive (null: every frame once its look-ahead arrived)
+  max_backlog_s: 5.0       # budget left unspent this many seconds of drive is dropped (a slow machine lags, no pile-up)
+  publish_every: 10        # steps between two weight hand-overs to the predictor
+  horizon_s: null          # look-ahead a frame waits for; null: the labeler's (labeler.horizon_s, else dataset.footprint)
+  n_future: null           # ... in poses; null: the labeler's footprint n_future
+  report_at_s: [30, 60, 120]  # adapt/iou@<T>s: drive seconds the IoUs are reported at
+  window_s: 10.0           # adapt/iou@<T>s on the drive: the live predictions of the frames in (T - window_s, T]
+  eval_every_s: 10.0       # held-out IoU curve: one evaluation every this many seconds of drive
+  figure: true             # figures/adapt_iou.png: IoU against driven time, frozen | adapting | offline
 
 hydra:
   job:

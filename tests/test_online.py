@@ -10,6 +10,7 @@ B's sky traversable and its ground not: a poor start that adaptation on B must f
 
 from __future__ import annotations
 
+import json
 import threading
 from pathlib import Path
 
@@ -317,3 +318,36 @@ def test_restart_from_the_saved_checkpoint_continues(worlds, other_world, tmp_pa
     assert la == lb and a.step_count == b.step_count
     sa, sb = a.module.model.state_dict(), b.module.model.state_dict()
     assert all(torch.equal(sa[k], sb[k]) for k in sa)
+
+
+def test_adapt_stage_reports_frozen_adapting_and_offline_over_driven_time(worlds, other_world, tmp_path):
+    """stages=[adapt] on world B from world A's network, simulated clock: the curves, the
+    metrics, the figure and the adapted checkpoint; a second run gives the same numbers."""
+    from tests.test_run import compose_cfg
+    from trav.run import run
+
+    tmp = worlds[0]
+    args = ["stages=[adapt]", "dataset=folder", f"dataset.root={tmp / 'B'}", "labeler=ours",
+            f"dataset.footprint.n_future={N_FUTURE}", "features.device=cpu", "~logger",
+            f"adapt.checkpoint={other_world}", f"adapt.offline_checkpoint={other_world}",
+            "adapt.report_at_s=[2,5,60]", "adapt.window_s=2", "adapt.eval_every_s=1",
+            "adapt.steps_per_s=8", "adapt.lr=1e-3", "adapt.publish_every=2", "adapt.held_out_frames=4"]
+    m = run(compose_cfg(args), tmp_path / "run")
+    assert m["adapt/seconds_driven"] == pytest.approx(5.5) and m["adapt/frames"] == 12
+    assert m["adapt/frames_labelled"] - 12 == 12 and m["adapt/steps"] - 28 > 20  # after A's 12 and 28
+    assert "adapt/iou@60s" not in m  # the drive is shorter
+    assert m["adapt/iou@5s"] > m["adapt/frozen_iou@5s"] + 0.3
+    assert m["adapt/held_out_iou@5s"] > m["adapt/frozen_held_out_iou"] + 0.3
+    assert m["adapt/offline_held_out_iou"] == m["adapt/frozen_held_out_iou"]  # the same network here
+    assert "adapt/gap_closed" not in m  # undefined without a ceiling above the start
+    assert (tmp_path / "run" / "figures" / "adapt_iou.png").stat().st_size > 0
+    curve = json.loads((tmp_path / "run" / "adapt_curve.json").read_text())
+    assert len(curve["held_out"]["curve"]) >= 6 and set(curve["live"]) == {"frozen", "adapting", "offline"}
+    adapted = Predictor.from_checkpoint(tmp_path / "run" / "checkpoints" / "adapted.ckpt", device="cpu")
+    assert iou_at(adapted, B_held_out(worlds))[0] > 0.5
+    again = run(compose_cfg(args), tmp_path / "again")  # the simulated clock: the machine's speed does not matter
+    assert {k: v for k, v in again.items() if k.startswith("adapt/")} == {k: v for k, v in m.items() if k.startswith("adapt/")}
+
+
+def B_held_out(worlds):
+    return worlds[2][1]

@@ -140,6 +140,7 @@ class OnlineLearner:
         self._drive_t: float | None = None  # timestamp of the last frame delivered
         self._data = threading.Lock()  # ring, replay, budgets
         self._train = threading.Lock()  # the private network and its optimiser
+        self._labeling = threading.Lock()  # one labeler call at a time (worker or step())
         self._wake = threading.Event()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
@@ -223,6 +224,10 @@ class OnlineLearner:
         """Label up to ``limit`` frames whose look-ahead has arrived (oldest first) and add them
         to the replay buffer; returns how many were labelled. The labeler runs outside the data
         lock, on a snapshot: a concurrent :meth:`push` never waits for it."""
+        with self._labeling:
+            return self._label_ready(limit)
+
+    def _label_ready(self, limit: int | None) -> int:
         with self._data:
             ended = self._ended
             ready = [f for f in self.ring.frames
@@ -328,6 +333,11 @@ class OnlineLearner:
         return {"labelled": labelled, "steps": steps}
 
     # -- background worker -------------------------------------------------------------------
+    @property
+    def running(self) -> bool:
+        """Whether the background worker is on (:meth:`start` .. :meth:`stop`)."""
+        return self._thread is not None
+
     def start(self) -> None:
         """Run labeling and training on a background thread, within the budget."""
         if self._thread is not None:

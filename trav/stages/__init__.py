@@ -4,6 +4,7 @@ A stage is ``fn(ctx: RunContext) -> dict[str, float]`` returning flat metrics
 (``"<stage>/<name>"``). Stages land with their issues; only real ones are listed here.
 """
 
+from trav.stages.adapt import run_adapt
 from trav.stages.build_map import run_map
 from trav.stages.context import RunContext
 from trav.stages.evaluate import run_eval
@@ -19,6 +20,7 @@ STAGES = {
     "train": run_train,
     "eval": run_eval,
     "predict": run_predict,
+    "adapt": run_adapt,  # learn while driving: a drive replayed in simulated real time (trav/stages/adapt.py)
 }
 
 __all__ = ["STAGES", "RunContext"]
