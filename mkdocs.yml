@@ -16,11 +16,13 @@ nav:
       - Bring your own robot: bring-your-own-robot.md
       - The synthetic world: synthetic-world.md
   - Deploy: deploy.md
+  - Learning while driving: online.md
   - Design: design.md
   - Mutation check: mutation.md
   - API reference:
       - Predictor: api/predictor.md
       - TraversabilityMap: api/mapping.md
+      - OnlineLearner: api/online.md
       - Frame, Sequence, Calib: api/data.md
       - The Labeler contract: api/labeler.md
       - Registries: api/registry.md
