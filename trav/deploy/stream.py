@@ -92,13 +92,16 @@ class FrameRing:
         self.poses.append(np.asarray(pose, np.float64))
         self.latest = max(self.latest, t)
 
-    def remove(self, frame: Frame) -> None:
-        """Take a frame out of the ring (labelled or skipped for good)."""
+    def remove(self, frame: Frame) -> bool:
+        """Take a frame out of the ring (labelled or skipped for good); ``False`` where it had
+        already been evicted meanwhile (it is then not counted as evicted unlabelled)."""
         for k, f in enumerate(self.frames):
             if f is frame:
                 del self.frames[k]
-                break
-        self._prune_poses()
+                self._prune_poses()
+                return True
+        self.evicted -= 1
+        return False
 
     def _prune_poses(self) -> None:
         """Drop the poses no ring frame needs (keep the last one at or before the oldest

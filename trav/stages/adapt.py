@@ -13,9 +13,9 @@ within ``adapt.steps_per_s`` gradient steps per second of drive. Two clocks:
   the learner works on its background thread: what it manages in time is what a robot on
   this machine would get (``adapt/steps`` against ``adapt/steps_budget``, ``adapt/label_lag_s``).
 
-Three networks are scored against the GT at the predictor's threshold: ``frozen`` (the start,
-never updated), ``adapting`` and, with ``adapt.offline_checkpoint``, ``offline`` (trained on
-this world's own labels: the ceiling). Metrics (T in ``adapt.report_at_s``, drive seconds):
+Three networks are scored against the GT, each at its own threshold (the frozen and the
+adapting one at the start network's): ``frozen`` (the start, never updated), ``adapting`` and,
+with ``adapt.offline_checkpoint``, ``offline`` (trained on this world's own labels: the ceiling). Metrics (T in ``adapt.report_at_s``, drive seconds):
 
 * ``adapt/iou@Ts``, ``adapt/frozen_iou@Ts``, ``adapt/offline_iou@Ts``: the live predictions of
   the drive's frames in the last ``adapt.window_s`` seconds before T;
@@ -157,7 +157,7 @@ def run_adapt(ctx: RunContext) -> dict[str, float]:
                 pose_k += 1
             frame = seq[i]
             for n, p in nets.items():  # the live prediction, before the frame can train anything
-                live[n].append((tau, counts(p(frame.image, frame.points, frame.calib).prob, frame.gt, thr)))
+                live[n].append((tau, counts(p(frame.image, frame.points, frame.calib).prob, frame.gt, p.threshold)))
             learner.push(frame)
             if not realtime:
                 learner.step()
@@ -199,14 +199,14 @@ def run_adapt(ctx: RunContext) -> dict[str, float]:
 
 
 def _finish_sequence(learner, seq, pose_k: int) -> None:
-    """After a drive's last frame its remaining odometry arrives (the robot drives on), so its
-    last frames get their look-ahead; labeled on the next tick."""
+    """After a drive's last frame its remaining odometry arrives (the robot drives on) and the
+    drive ends: its last frames are labelled with the poses there are, as offline."""
     traj = seq.trajectory
     while traj is not None and pose_k < len(traj.times):
         learner.push_pose(traj.times[pose_k], traj.poses[pose_k])
         pose_k += 1
-    if not learner.running:  # simulated clock (in real time the worker labels them)
-        learner.step(0)
+    learner.end_of_stream()
+    learner.step(0)  # labels only (the labeler lock keeps it from racing a running worker)
 
 
 def window_iou(rows: list[tuple[float, np.ndarray]], t: float, window: float) -> float | None:
