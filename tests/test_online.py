@@ -334,7 +334,7 @@ def test_adapt_stage_reports_frozen_adapting_and_offline_over_driven_time(worlds
             "adapt.steps_per_s=8", "adapt.lr=1e-3", "adapt.publish_every=2", "adapt.held_out_frames=4"]
     m = run(compose_cfg(args), tmp_path / "run")
     assert m["adapt/seconds_driven"] == pytest.approx(5.5) and m["adapt/frames"] == 12
-    assert m["adapt/frames_labelled"] - 12 == 12 and m["adapt/steps"] - 28 > 20  # after A's 12 and 28
+    assert m["adapt/frames_labelled"] == 12 and m["adapt/steps"] > 20 and m["adapt/start_step"] == 28  # A's steps
     assert "adapt/iou@60s" not in m  # the drive is shorter
     assert m["adapt/iou@5s"] > m["adapt/frozen_iou@5s"] + 0.3
     assert m["adapt/held_out_iou@5s"] > m["adapt/frozen_held_out_iou"] + 0.3
@@ -351,3 +351,17 @@ def test_adapt_stage_reports_frozen_adapting_and_offline_over_driven_time(worlds
 
 def B_held_out(worlds):
     return worlds[2][1]
+
+
+def test_adapt_stage_in_real_time_runs_the_worker_within_its_budget(worlds, other_world, tmp_path):
+    from tests.test_run import compose_cfg
+    from trav.run import run
+
+    tmp = worlds[0]
+    m = run(compose_cfg(["stages=[adapt]", "dataset=folder", f"dataset.root={tmp / 'B'}", "labeler=footprint",
+                         f"dataset.footprint.n_future={N_FUTURE}", "~logger", f"adapt.checkpoint={other_world}",
+                         "adapt.realtime=true", "adapt.report_at_s=[5]", "adapt.held_out_frames=2",
+                         "adapt.steps_per_s=4", "adapt.figure=false"]), tmp_path / "rt")
+    assert m["adapt/wall_seconds"] >= 5.0  # the 5.5 s drive took its own time
+    assert m["adapt/frames_labelled"] == 12 and 0 < m["adapt/steps"] <= m["adapt/steps_budget"] == 22
+    assert m["adapt/label_lag_s"] >= 1.0  # a frame waits for its 3 s look-ahead (the last ones less)

@@ -122,6 +122,7 @@ def run_adapt(ctx: RunContext) -> dict[str, float]:
                if a.offline_checkpoint is not None else None)
     nets = {"frozen": frozen, "adapting": learner.predictor, **({"offline": offline} if offline else {})}
     thr = learner.predictor.threshold
+    s0 = learner.summary()  # a restarted learner's counters go on: report this drive's
     # the stream: (drive seconds, sequence, frame index), sequences back to back
     events, offset = [], 0.0
     for seq in drive:
@@ -178,11 +179,14 @@ def run_adapt(ctx: RunContext) -> dict[str, float]:
     end_iou = held_out_iou(learner.predictor, held) if held else None
     out = _metrics(live, curve, fixed, report, float(a.window_s), driven, end_iou)
     s = learner.summary()
+    s = {k: v - s0.get(k, 0.0) if k in ("steps", "handovers", "frames_labelled", "frames_pushed")
+         or k.startswith("skipped/") else v for k, v in s.items()}
     out.update({"adapt/seconds_driven": driven, "adapt/frames": float(len(events)),
                 "adapt/frames_labelled": s.get("frames_labelled", 0.0), "adapt/steps": s["steps"],
                 "adapt/steps_budget": float(a.steps_per_s) * driven, "adapt/handovers": s.get("handovers", 0.0),
                 "adapt/evicted_unlabelled": s["evicted_unlabelled"], "adapt/threshold": float(thr),
-                "adapt/frames_skipped": float(sum(v for k, v in s.items() if k.startswith("skipped/")))})
+                "adapt/frames_skipped": float(sum(v for k, v in s.items() if k.startswith("skipped/"))),
+                "adapt/start_step": s0["steps"]})
     if "label_lag_s" in s:
         out["adapt/label_lag_s"] = s["label_lag_s"]
     if realtime:
