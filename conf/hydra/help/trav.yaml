@@ -10,9 +10,10 @@ header: |
     python -m trav.run trainer.fast_dev_run=true         # smoke run: one batch in every stage
     python -m trav.run stages=[predict,map] predict.checkpoint=CKPT dataset=folder dataset.root=DRIVE
                                                          # deploy: predictions (no GT, no poses), then the map (poses)
+    python -m trav.run stages=[adapt] adapt.checkpoint=CKPT   # learn while driving: frozen vs adapting IoU over driven time
     python -m trav.tools.export CKPT net.onnx --format onnx   # a self-contained network file
 
-  Stages (stages=[...], run in this order): inspect | label | train | eval | predict | map
+  Stages (stages=[...], run in this order): inspect | label | train | eval | predict | map | adapt
 footer: |
   Outputs go to Hydra's run dir (hydra.run.dir=DIR): config.yaml, metrics.json, figures/, logs/.
   Errors are one line; HYDRA_FULL_ERROR=1 shows the traceback. threads=N sets CPU threads (default auto).
