@@ -247,7 +247,7 @@ def test_learner_buffers_stay_within_their_bounds(worlds, other_world):
     assert s["evicted_unlabelled"] > 0 and new + s["evicted_unlabelled"] == len(B[0])
 
 
-def test_weight_handover_is_atomic_under_concurrent_prediction(worlds, other_world):
+def test_weight_handover_is_atomic_under_concurrent_prediction(worlds, other_world, tmp_path):
     _, _, B = worlds
     frames = [B[0][i] for i in range(len(B[0]))]
     learner = OnlineLearner.from_checkpoint(other_world, footprint_labeler(), steps_per_s=40.0,
@@ -279,7 +279,8 @@ def test_weight_handover_is_atomic_under_concurrent_prediction(worlds, other_wor
     deadline = threading.Event()
     while learner.step_count - start < 8 and not deadline.wait(0.05):
         pass
-    learner.stop()
+    mid = learner.save(tmp_path / "mid.ckpt")  # on request, while the worker trains
+    learner.stop(save_to=tmp_path / "end.ckpt")
     stop.set()
     th.join()
     assert learner.step_count - start >= 8 and len(published) >= 5 and len(preds) >= 5
@@ -291,6 +292,8 @@ def test_weight_handover_is_atomic_under_concurrent_prediction(worlds, other_wor
     for p in preds:
         assert p.tobytes() in distinct
     assert {p.tobytes() for p in preds} & (distinct - {refs[0].tobytes()})  # it saw new weights
+    steps = [torch.load(str(c), weights_only=True)["global_step"] for c in (mid, tmp_path / "end.ckpt")]
+    assert start + 8 <= steps[0] <= steps[1] == learner.step_count
 
 
 def test_restart_from_the_saved_checkpoint_continues(worlds, other_world, tmp_path):

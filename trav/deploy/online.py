@@ -346,9 +346,10 @@ class OnlineLearner:
         self._thread = threading.Thread(target=self._work, name="trav-online-learner", daemon=True)
         self._thread.start()
 
-    def stop(self, publish: bool = True) -> None:
-        """Stop the worker (after its current label or step) and hand over the last weights;
-        re-raises an exception the worker died of."""
+    def stop(self, publish: bool = True, save_to: str | Path | None = None) -> None:
+        """Stop the worker (after its current label or step), hand over the last weights and,
+        with ``save_to``, write the checkpoint (:meth:`save`); re-raises an exception the
+        worker died of."""
         if self._thread is not None:
             self._stop.set()
             self._wake.set()
@@ -357,6 +358,8 @@ class OnlineLearner:
         if publish:
             self.publish()
         self._raise_worker_error()
+        if save_to is not None:
+            self.save(save_to)
 
     def _work(self) -> None:
         try:
