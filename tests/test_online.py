@@ -368,3 +368,20 @@ def test_adapt_stage_in_real_time_runs_the_worker_within_its_budget(worlds, othe
     assert m["adapt/wall_seconds"] >= 5.0  # the 5.5 s drive took its own time
     assert m["adapt/frames_labelled"] == 12 and 0 < m["adapt/steps"] <= m["adapt/steps_budget"] == 22
     assert m["adapt/label_lag_s"] >= 1.0  # a frame waits for its 3 s look-ahead (the last ones less)
+
+
+def test_a_skipped_frame_is_counted_and_never_trains(worlds, other_world):
+    from trav.labelers.base import SkipFrame
+
+    class Stopped:  # a robot that never moves: no frame has a future footprint
+        footprint, horizon_s = Footprint(1.0, 0.5, N_FUTURE), None
+
+        def label(self, seq, frame):
+            raise SkipFrame("no future motion")
+
+    learner = OnlineLearner.from_checkpoint(other_world, Stopped(), **KW)
+    before = {k: v.clone() for k, v in learner.module.model.state_dict().items()}
+    drive(learner, worlds[2][0], 4)
+    assert learner.stats["skipped/no future motion"] == 12 and len(learner.replay) == 0
+    assert all(torch.equal(before[k], v) for k, v in learner.module.model.state_dict().items())
+    assert learner.summary()["ring"] == 0  # skipped frames leave the ring

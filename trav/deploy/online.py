@@ -244,11 +244,13 @@ class OnlineLearner:
         done = 0
         for frame in ready:
             j = next(k for k, f in enumerate(snapshot) if f is frame)
-            item = self._label(seq, viewed[j], frame)
+            item, skipped = self._label(seq, viewed[j], frame)
             with self._data:
                 self.ring.remove(frame)
                 if self.labels_per_s is not None:
                     self._label_budget = max(0.0, self._label_budget - 1.0)
+                if skipped is not None:
+                    self.stats[f"skipped/{skipped}"] += 1
                 if item is not None:
                     self.replay.add(item)
                     self.stats["frames_labelled"] += 1
@@ -256,7 +258,8 @@ class OnlineLearner:
                     done += 1
         return done
 
-    def _label(self, seq, viewed: Frame, frame: Frame) -> dict | None:
+    def _label(self, seq, viewed: Frame, frame: Frame) -> tuple[dict | None, str | None]:
+        """``(replay item, None)``, or ``(None, the SkipFrame reason)``."""
         from trav.datasets.datamodule import frame_item
 
         try:
@@ -264,11 +267,10 @@ class OnlineLearner:
                 raise SkipFrame("no points")
             result = self.labeler.label(seq, viewed).without_ego(frame.ego_mask)
         except SkipFrame as e:
-            self.stats[f"skipped/{e}"] += 1
-            return None
+            return None, str(e)
         item = frame_item(frame, result, image_size=self.predictor.size, mean=self.predictor.mean,
                           std=self.predictor.std, sparse_dilation=self.sparse_dilation)
-        return {k: item[k] for k in TRAIN_KEYS}  # the GT never trains
+        return {k: item[k] for k in TRAIN_KEYS}, None  # the GT never trains
 
     # -- training ----------------------------------------------------------------------------
     def train(self, steps: int) -> int:
