@@ -134,8 +134,8 @@ map:                       # stages=[map]: traversability elevation map along ea
 
 adapt:                     # stages=[adapt]: learn while driving (trav/deploy/online.py, docs/online.md; issue 21)
   checkpoint: null         # the starting network (e.g. trained on another world); null: from scratch (model=..., seed)
-  offline_checkpoint: null # optional ceiling: a network trained offline on this world's labels (stages=[label,train]);
-                           # with it the stage reports its IoU and adapt/gap_closed
+  offline_checkpoint: null # the ceiling: a network trained offline on this world's labels; null: the one this run's
+                           # stages=[label,train,adapt] trained, if any. With it: its IoUs and adapt/gap_closed
   split: train             # the drive: this split's sequences, replayed one after another as one stream
   held_out_split: test     # the held-out sequences of the same world (scored, never trained on)
   held_out_frames: 8       # held-out frames scored per evaluation, spread evenly (0: all)

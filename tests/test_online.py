@@ -385,3 +385,24 @@ def test_a_skipped_frame_is_counted_and_never_trains(worlds, other_world):
     assert learner.stats["skipped/no future motion"] == 12 and len(learner.replay) == 0
     assert all(torch.equal(before[k], v) for k, v in learner.module.model.state_dict().items())
     assert learner.summary()["ring"] == 0  # skipped frames leave the ring
+
+
+def test_label_train_adapt_uses_the_run_trained_network_as_the_ceiling(worlds, other_world, tmp_path):
+    """stages=[label,train,adapt]: the offline network trained in the same run on this world's
+    own labels is the third curve and the ceiling of adapt/gap_closed."""
+    from tests.test_run import compose_cfg
+    from trav.run import run
+
+    tmp = worlds[0]
+    m = run(compose_cfg(["stages=[label,train,adapt]", "dataset=folder", f"dataset.root={tmp / 'B'}",
+                         "labeler=footprint", f"dataset.footprint.n_future={N_FUTURE}", "~logger",
+                         f"paths.labels_dir={tmp_path / 'labels'}", "label.figures=0",
+                         "train.image_size=[96,64]", "train.pretrain_lidar.enabled=false", "trainer.max_epochs=1",
+                         f"adapt.checkpoint={other_world}", "adapt.report_at_s=[5]", "adapt.held_out_frames=2",
+                         "adapt.steps_per_s=2", "adapt.figure=false"]), tmp_path / "run")
+    assert m["label/frames_labelled"] == 12 and m["train/frames"] == 12
+    assert "adapt/offline_held_out_iou" in m and "adapt/offline_iou@5s" in m
+    if m["adapt/offline_held_out_iou"] > m["adapt/frozen_held_out_iou"] + 1e-6:
+        closed = (m["adapt/held_out_iou"] - m["adapt/frozen_held_out_iou"]) / \
+                 (m["adapt/offline_held_out_iou"] - m["adapt/frozen_held_out_iou"])
+        assert m["adapt/gap_closed"] == pytest.approx(closed)

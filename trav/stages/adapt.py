@@ -15,7 +15,8 @@ within ``adapt.steps_per_s`` gradient steps per second of drive. Two clocks:
 
 Three networks are scored against the GT, each at its own threshold (the frozen and the
 adapting one at the start network's): ``frozen`` (the start, never updated), ``adapting`` and,
-with ``adapt.offline_checkpoint``, ``offline`` (trained on this world's own labels: the ceiling). Metrics (T in ``adapt.report_at_s``, drive seconds):
+with ``adapt.offline_checkpoint``, ``offline`` (trained on this world's own labels: the ceiling; in ``stages=[label,train,adapt]`` the network this
+run trained). Metrics (T in ``adapt.report_at_s``, drive seconds):
 
 * ``adapt/iou@Ts``, ``adapt/frozen_iou@Ts``, ``adapt/offline_iou@Ts``: the live predictions of
   the drive's frames in the last ``adapt.window_s`` seconds before T;
@@ -100,6 +101,24 @@ def build_learner(ctx: RunContext):
     return learner, frozen
 
 
+def offline_network(ctx: RunContext):
+    """The ceiling: ``adapt.offline_checkpoint``, else the network this run's ``stages=[train]``
+    trained (``stages=[label,train,adapt]``: this world's own labels), else ``None``."""
+    from trav.deploy.predictor import Predictor
+
+    a = ctx.cfg.adapt
+    if a.offline_checkpoint is not None:
+        return Predictor.from_checkpoint(a.offline_checkpoint, device=str(a.device),
+                                         source="adapt.offline_checkpoint=PATH")
+    path = ctx.state.get("checkpoint")
+    if path is not None:
+        return Predictor.from_checkpoint(path, device=str(a.device))
+    if "module" in ctx.state:  # a smoke run writes no checkpoint
+        return Predictor(copy.deepcopy(ctx.state["module"].model), tuple(ctx.cfg.train.image_size),
+                         device=str(a.device))
+    return None
+
+
 def spread(sequences, n: int) -> list:
     """``n`` frames spread evenly over the sequences (all with ``n <= 0``), loaded."""
     keys = [(s, i) for s in sequences for i in range(len(s))]
@@ -109,7 +128,6 @@ def spread(sequences, n: int) -> list:
 
 
 def run_adapt(ctx: RunContext) -> dict[str, float]:
-    from trav.deploy.predictor import Predictor
 
     a = ctx.cfg.adapt
     drive = ctx.dataset.sequences(str(a.split))
@@ -117,9 +135,7 @@ def run_adapt(ctx: RunContext) -> dict[str, float]:
     if not drive:
         raise DataError(f"adapt.split={a.split}: no sequences to drive")
     learner, frozen = build_learner(ctx)
-    offline = (Predictor.from_checkpoint(a.offline_checkpoint, device=str(a.device),
-                                         source="adapt.offline_checkpoint=PATH")
-               if a.offline_checkpoint is not None else None)
+    offline = offline_network(ctx)
     nets = {"frozen": frozen, "adapting": learner.predictor, **({"offline": offline} if offline else {})}
     thr = learner.predictor.threshold
     s0 = learner.summary()  # a restarted learner's counters go on: report this drive's
