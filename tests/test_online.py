@@ -406,3 +406,38 @@ def test_label_train_adapt_uses_the_run_trained_network_as_the_ceiling(worlds, o
         closed = (m["adapt/held_out_iou"] - m["adapt/frozen_held_out_iou"]) / \
                  (m["adapt/offline_held_out_iou"] - m["adapt/frozen_held_out_iou"])
         assert m["adapt/gap_closed"] == pytest.approx(closed)
+
+
+def test_the_handover_check_catches_an_in_place_update(worlds, other_world):
+    """The control of the atomic hand-over test: weights copied into the predictor's model in
+    place, while it predicts, give predictions that are no whole model's output."""
+    import copy
+    import time
+
+    frame = worlds[2][0][0]
+    predictor = Predictor.from_checkpoint(other_world, device="cpu")
+    versions = [copy.deepcopy(predictor.model)]
+    for k in range(2):  # two other weight sets
+        m = copy.deepcopy(versions[0])
+        with torch.no_grad():
+            for p in m.parameters():
+                p.add_(0.05 * (k + 1))
+        versions.append(m)
+    refs = {Predictor(m, predictor.size, device="cpu")(frame.image, frame.points, frame.calib).prob.tobytes()
+            for m in versions}
+    preds, stop = [], threading.Event()
+
+    def predicting():
+        while not stop.is_set():
+            preds.append(predictor(frame.image, frame.points, frame.calib).prob.tobytes())
+
+    th = threading.Thread(target=predicting)
+    th.start()
+    with torch.no_grad():
+        for m in versions[1:]:  # the wrong way: parameter by parameter into the live model
+            for dst, src in zip(predictor.model.parameters(), m.parameters(), strict=True):
+                dst.copy_(src)
+                time.sleep(0.002)
+    stop.set()
+    th.join()
+    assert any(p not in refs for p in preds)  # half-updated models were seen
