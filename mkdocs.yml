@@ -19,6 +19,7 @@ nav:
   - Deploy:
       - Predictor, map, export: deploy.md
       - The ROS 2 node: ros2.md
+      - Learning while driving: online.md
   - Results: results.md
   - Benchmarks: benchmarks.md
   - Development:
@@ -28,6 +29,7 @@ nav:
   - API reference:
       - Predictor: api/predictor.md
       - TraversabilityMap: api/mapping.md
+      - OnlineLearner: api/online.md
       - Frame, Sequence, Calib: api/data.md
       - The Labeler contract: api/labeler.md
       - Registries: api/registry.md
