@@ -28,10 +28,10 @@ from tqdm import tqdm
 from trav.data import Frame, Sequence
 from trav.datasets.agreement import lidar_pixel_label_agreement
 from trav.errors import ConfigError, DataError
-from trav.io import atomic_write_text
 from trav.geometry.footprint import BevGrid, footprint_bev_mask, footprint_image_mask
 from trav.geometry.projection import project_points
 from trav.geometry.transforms import geometry_points
+from trav.io import atomic_write_text
 from trav.stages.context import RunContext
 from trav.viz import (
     FOOTPRINT_BLUE,
