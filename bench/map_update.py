@@ -1,6 +1,6 @@
 """Benchmark of one traversability-map update (``trav.deploy.mapping``) per scan.
 
-Run: ``python bench/map_update.py [--repeats 30] [--device cpu|cuda] [--baselines]``. Default grid
+Run: ``python bench/map_update.py [--repeats 30] [--device cpu|cuda] [--baselines | --touched]``. Default grid
 (``conf/config.yaml`` ``map.grid``: 30 m x 30 m at 0.1 m), an Ouster-like 64 x 2048 scan
 (``bench/geometry.py``'s synthetic scene, 1 % NaN no-returns) with a per-point probability, the
 robot driving 0.15 m per scan (1.5 m/s at 10 Hz, so the grid shifts most scans), one CPU
@@ -123,13 +123,42 @@ def format_rows(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
+def touched_cells(scans: int = 5, device: str = "cpu") -> str:
+    """How much of the grid one scan can change: the share of cells it hits, of the bounding box
+    of those cells, and of those cells grown by the step/slope window's half-width (the cells
+    whose geometric value the scan can change). Whether "update the geometric layer only
+    around the cells a scan touched" can pay off (issue 20)."""
+    import torch.nn.functional as F
+
+    m, update = moving_map(device)
+    n, p = m.n, m.k // 2
+    pts = ouster_scan()
+    rows = []
+    for _ in range(scans):
+        update(pts)
+        hit = (m._acc[0, : n * n] > 0).view(n, n)
+        r, c = torch.nonzero(hit.any(1)).flatten(), torch.nonzero(hit.any(0)).flatten()
+        box = (int(r.max() - r.min() + 1) * int(c.max() - c.min() + 1)) / (n * n)
+        grown = F.max_pool2d(hit[None, None].float(), 2 * p + 1, stride=1, padding=p)[0, 0] > 0
+        rows.append((float(hit.float().mean()), box, float(grown.float().mean())))
+    a = np.mean(rows, axis=0)
+    return (f"One scan ({len(pts)} points) on the {DEFAULT_GRID['size']:.0f} m grid, mean of {scans} scans: "
+            f"hits {100 * a[0]:.1f}% of the cells; their bounding box covers {100 * a[1]:.0f}%, the cells "
+            f"within the {m.k}x{m.k} window of a hit {100 * a[2]:.0f}%")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=30)
     ap.add_argument("--device", default="cpu")
     ap.add_argument("--baselines", action="store_true",
                     help="instead: the update per map.grid.baseline rule, interleaved (an A/B of their cost)")
+    ap.add_argument("--touched", action="store_true",
+                    help="instead: how much of the grid one scan hits and can change (no timing)")
     args = ap.parse_args()
+    if args.touched:
+        print(touched_cells(device=args.device))
+        return
     if args.baselines:
         print(format_rows(bench_baselines(args.repeats, args.device)))
         return
