@@ -1,6 +1,6 @@
 """Contention: one labeling pass and one training epoch, on a quiet CPU and beside a busy process.
 
-Run: ``python bench/contention.py [--quick] [--settings default,auto,1,auto+passive]
+Run: ``python bench/contention.py [--quick] [--settings default,auto,auto-passive,auto-spin,1]
 [--busy 1] [--cache DIR]``. Prints one markdown table. Not a test: nothing is asserted.
 
 * Workload: trav's own stages through :func:`trav.run.run` on a synthetic world (default size:
@@ -11,8 +11,9 @@ Run: ``python bench/contention.py [--quick] [--settings default,auto,1,auto+pass
 * Settings, each in a fresh process so the thread count is set before torch starts its pool:
   ``default`` = torch's own choice and OpenMP's own wait policy (one thread per core: what
   trav did before the ``threads`` setting), ``auto`` = trav's defaults (``threads=auto
-  omp_wait_policy=passive``), ``auto-spin`` = ``threads=auto omp_wait_policy=default``,
-  ``1`` = ``threads=1``.
+  omp_wait_policy=auto``: passive when other processes are busy at start, else OpenMP's own),
+  ``auto-passive`` = ``threads=auto omp_wait_policy=passive`` (the default before issue 24),
+  ``auto-spin`` = ``threads=auto omp_wait_policy=default``, ``1`` = ``threads=1`` (passive).
 * Busy: the bench starts ``--busy`` processes that spin one core each (``while True: pass``)
   before the timed run and stops them afterwards by their own pids.
 * ratio = busy / quiet, per setting. Target (issue 12): beside one busy process, at most 2x.
@@ -35,7 +36,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))  # this checkout's trav, not another install's
 QUICK = ["dataset.num_sequences=3", "dataset.frames_per_sequence=6", "dataset.image_size=[160,96]",
          "train.image_size=[160,96]", "dataset.lidar.beams=16", "dataset.lidar.azimuth_steps=512"]
-SETTINGS = ("default", "auto", "auto-spin", "1")
+SETTINGS = ("default", "auto", "auto-passive", "auto-spin", "1")
 
 
 def parse_args() -> argparse.Namespace:
@@ -63,7 +64,7 @@ def child(args: argparse.Namespace) -> None:
     from trav.threads import available_cores
 
     threads = {"default": str(available_cores()), "1": "1"}.get(setting, "auto")
-    policy = "default" if setting in ("default", "auto-spin") else "passive"
+    policy = {"default": "default", "auto-spin": "default", "auto": "auto"}.get(setting, "passive")
     with tempfile.TemporaryDirectory() as tmp, initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
         cfg = compose(config_name="config", overrides=[
             *overrides(args, args.world, Path(tmp) / "labels"), f"threads={threads}", f"omp_wait_policy={policy}",

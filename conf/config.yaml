@@ -46,8 +46,10 @@ table:
 # trav from slowing down several-fold beside other busy processes (trav/threads.py).
 threads: auto
 # How idle OpenMP threads wait (exported as OMP_WAIT_POLICY unless already set): passive = sleep,
-# so a thread never spins for a core another process holds; default = the library's own policy.
-omp_wait_policy: passive
+# so a thread never spins for a core another process holds; default = the library's own policy
+# (a short spin: 1.5x faster quiet training epochs here); auto = passive when other processes use
+# half a core or more at start (a 0.2 s look at /proc/stat), else default (issue 24)
+omp_wait_policy: auto
 
 label:
   split: train        # which split's frames to label (the training data)

@@ -14,11 +14,15 @@ So trav picks the count and how idle threads wait:
   (``train.num_workers``; torch gives each worker one thread). At least 1.
 * ``threads: N``: exactly N per process.
 
-* ``omp_wait_policy: passive`` (default): trav exports ``OMP_WAIT_POLICY=PASSIVE`` (unless the
-  user exported one), so an OpenMP thread that waits at a barrier sleeps instead of spinning
-  for a core another process holds. With 2 threads on 2 cores that other jobs kept busy, that
-  alone took a ``bench/contention.py --quick`` training epoch from 10-99 s to 1.4-4.1 s.
+* ``omp_wait_policy: passive``: trav exports ``OMP_WAIT_POLICY=PASSIVE`` (unless the user
+  exported one), so an OpenMP thread that waits at a barrier sleeps instead of spinning for a
+  core another process holds. With 2 threads on 2 cores that other jobs kept busy, that alone
+  took a ``bench/contention.py --quick`` training epoch from 10-99 s to 1.4-4.1 s. On a quiet
+  machine it costs: a default-world epoch took 1.5x as long as with OpenMP's own policy.
   ``omp_wait_policy: default`` leaves the OpenMP library's own policy.
+* ``omp_wait_policy: auto`` (default): ``passive`` when other processes already use half a
+  core or more when trav starts (a 0.2 s look at ``/proc/stat``, :func:`choose_wait_policy`),
+  else ``default``. Load that starts later is not seen.
 
 :func:`apply_threads` must run before torch creates its thread pool: it exports
 ``OMP_NUM_THREADS``/``MKL_NUM_THREADS`` (read when torch is imported, and inherited by the
@@ -81,10 +85,47 @@ def resolve_threads(setting: Any, *, processes: int = 1, workers: int = 0,
     return n
 
 
-WAIT_POLICIES = ("passive", "default")
+WAIT_POLICIES = ("auto", "passive", "default")
+#: ``omp_wait_policy: auto`` picks ``passive`` when other processes use at least this many cores
+BUSY_CORES = 0.5
 
 
-def apply_threads(n: int, wait_policy: str = "passive") -> int:
+def other_load(seconds: float = 0.2) -> float | None:
+    """Cores' worth of CPU that other processes used over ``seconds`` (this process sleeps
+    meanwhile), from ``/proc/stat``; None where it cannot be read (not Linux)."""
+    import time
+
+    def sample() -> tuple[int, int]:
+        with open("/proc/stat") as f:
+            vals = [int(x) for x in f.readline().split()[1:]]
+        idle = vals[3] + (vals[4] if len(vals) > 4 else 0)  # idle + iowait
+        return sum(vals) - idle, sum(vals)
+
+    try:
+        b0, t0 = sample()
+        time.sleep(seconds)
+        b1, t1 = sample()
+    except (OSError, ValueError, IndexError):
+        return None
+    cores = os.cpu_count() or 1
+    return cores * (b1 - b0) / max(t1 - t0, 1)
+
+
+def choose_wait_policy(setting: str) -> str:
+    """``auto``: ``passive`` when other processes already use at least :data:`BUSY_CORES` of a
+    core at start (waiting threads would spin for cores others hold), else ``default`` (the
+    OpenMP library's own short spin, faster on a machine trav has to itself); the others as
+    given. A load that starts after trav does is not seen."""
+    if setting != "auto":
+        return setting
+    load = other_load()
+    policy = "passive" if load is None or load >= BUSY_CORES else "default"
+    log.debug("omp_wait_policy=auto: other processes used %s cores at start -> %s",
+              "?" if load is None else f"{load:.2f}", policy)
+    return policy
+
+
+def apply_threads(n: int, wait_policy: str = "auto") -> int:
     """Make ``n`` the intra-op thread count of this process and of the processes it starts.
 
     ``wait_policy="passive"`` also exports ``OMP_WAIT_POLICY=PASSIVE`` unless the user set one;
@@ -92,6 +133,8 @@ def apply_threads(n: int, wait_policy: str = "passive") -> int:
     """
     if wait_policy not in WAIT_POLICIES:
         raise ConfigError(f"omp_wait_policy={wait_policy!r}: must be one of {', '.join(WAIT_POLICIES)}")
+    if wait_policy == "auto" and "OMP_WAIT_POLICY" not in os.environ:
+        wait_policy = choose_wait_policy("auto")
     if wait_policy == "passive":
         os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
     os.environ["OMP_NUM_THREADS"] = str(n)
@@ -109,4 +152,4 @@ def configure_threads(cfg: Mapping[str, Any], n_jobs: int | None = None) -> int:
                         workers=int(train.get("num_workers", 0) or 0))
     log.debug("intra-op threads: %d (threads=%s, %d cores available)", n, cfg.get("threads", "auto"),
               available_cores())
-    return apply_threads(n, str(cfg.get("omp_wait_policy", "passive")))
+    return apply_threads(n, str(cfg.get("omp_wait_policy", "auto")))
