@@ -20,10 +20,10 @@ def test_auto_follows_the_load_at_start(monkeypatch, load, policy):
 def test_apply_threads_exports_what_auto_chose(monkeypatch):
     import sys
 
+    monkeypatch.delitem(sys.modules, "torch", raising=False)  # as in a fresh `python -m trav.run`
     for k in ("OMP_NUM_THREADS", "MKL_NUM_THREADS"):  # restored after the test
         monkeypatch.setenv(k, os.environ.get(k, "1"))
-    torch = sys.modules.get("torch")
-    n = torch.get_num_threads() if torch is not None else 1  # the suite's own count stays
+    n = int(os.environ.get("OMP_NUM_THREADS", "1"))
     monkeypatch.delenv("OMP_WAIT_POLICY", raising=False)
     monkeypatch.setattr(threads, "other_load", lambda seconds=0.2: 1.0)
     threads.apply_threads(n, "auto")
@@ -36,6 +36,17 @@ def test_apply_threads_exports_what_auto_chose(monkeypatch):
     monkeypatch.setattr(threads, "other_load", lambda seconds=0.2: pytest.fail("no probe when the user chose"))
     threads.apply_threads(n, "auto")
     assert os.environ["OMP_WAIT_POLICY"] == "ACTIVE"
+
+
+def test_no_probe_once_torch_is_loaded(monkeypatch):
+    import torch  # noqa: F401  (loaded: OpenMP has read its policy already)
+
+    for k in ("OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        monkeypatch.setenv(k, os.environ.get(k, "1"))
+    monkeypatch.delenv("OMP_WAIT_POLICY", raising=False)
+    monkeypatch.setattr(threads, "other_load", lambda seconds=0.2: pytest.fail("probed with torch loaded"))
+    threads.apply_threads(torch.get_num_threads(), "auto")
+    assert "OMP_WAIT_POLICY" not in os.environ
 
 
 def test_other_load_reads_proc_stat():

@@ -133,7 +133,9 @@ def apply_threads(n: int, wait_policy: str = "auto") -> int:
     """
     if wait_policy not in WAIT_POLICIES:
         raise ConfigError(f"omp_wait_policy={wait_policy!r}: must be one of {', '.join(WAIT_POLICIES)}")
-    if wait_policy == "auto" and "OMP_WAIT_POLICY" not in os.environ:
+    # auto looks at the load only where it can still matter: OpenMP reads the policy when torch
+    # loads, so once torch is imported (a test process, a second run in one process) it is moot
+    if wait_policy == "auto" and "OMP_WAIT_POLICY" not in os.environ and "torch" not in sys.modules:
         wait_policy = choose_wait_policy("auto")
     if wait_policy == "passive":
         os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
