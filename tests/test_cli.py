@@ -130,9 +130,13 @@ def test_apply_threads_sets_torch_and_children(monkeypatch):
     try:
         assert apply_threads(1) == 1 and torch.get_num_threads() == 1
         assert os.environ["OMP_NUM_THREADS"] == "1" and os.environ["MKL_NUM_THREADS"] == "1"
+        # the default, auto, with torch already loaded: nothing to choose here (OpenMP has read
+        # its policy); the processes trav starts choose for themselves before their torch loads
+        assert "OMP_WAIT_POLICY" not in os.environ
+        apply_threads(1, "passive")
         assert os.environ["OMP_WAIT_POLICY"] == "PASSIVE"  # for the processes trav starts
         monkeypatch.setenv("OMP_WAIT_POLICY", "ACTIVE")
-        apply_threads(1)
+        apply_threads(1, "passive")
         assert os.environ["OMP_WAIT_POLICY"] == "ACTIVE"  # the user's own wins
         with pytest.raises(ConfigError, match="omp_wait_policy="):
             apply_threads(1, "spin")
