@@ -215,6 +215,12 @@ def run_adapt(ctx: RunContext) -> dict[str, float]:
         adapt_figure(live, curve, fixed, float(a.window_s), ctx.figures_dir / "adapt_iou.png")
     log.info("adapted over %.0f s of drive (%d steps, %d frames labelled): %s", driven, int(s["steps"]),
              int(s.get("frames_labelled", 0)), ckpt)
+    if not s["steps"]:  # e.g. a drive shorter than the labeler's look-ahead: labels only at its end
+        log.warning("no training step ran: %d frames were labelled, %s; the adapted network is the "
+                    "starting one. Drive longer than the labeler's look-ahead (labeler.horizon_s or "
+                    "dataset.footprint.horizon_s shortens it) or raise adapt.steps_per_s",
+                    int(s.get("frames_labelled", 0)),
+                    "the last when the drive ended" if s.get("frames_labelled") else "none")
     return out
 
 
