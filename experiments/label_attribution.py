@@ -56,12 +56,11 @@ def _regions(classes: np.ndarray | None, gt: np.ndarray) -> np.ndarray:
 
 def _region_has(regions: np.ndarray, uv: np.ndarray) -> np.ndarray:
     """(H, W) bool: the pixel's region holds at least one of the points ``uv`` (K, 2)."""
+    from trav.geometry.projection import pixel_lookup
+
     if len(uv) == 0:
         return np.zeros(regions.shape, bool)
-    H, W = regions.shape
-    u = np.clip(np.rint(uv[:, 0]).astype(np.int64), 0, W - 1)
-    v = np.clip(np.rint(uv[:, 1]).astype(np.int64), 0, H - 1)
-    return np.isin(regions, np.unique(regions[v, u]))
+    return np.isin(regions, np.unique(pixel_lookup(regions, uv)))
 
 
 def step_masks(debug: dict, regions: np.ndarray) -> np.ndarray:

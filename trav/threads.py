@@ -18,7 +18,7 @@ So trav picks the count and how idle threads wait:
   exported one), so an OpenMP thread that waits at a barrier sleeps instead of spinning for a
   core another process holds. With 2 threads on 2 cores that other jobs kept busy, that alone
   took a ``bench/contention.py --quick`` training epoch from 10-99 s to 1.4-4.1 s. On a quiet
-  machine it costs: a default-world epoch took 1.5x as long as with OpenMP's own policy.
+  machine it costs: a default-world epoch took 1.6x as long as with OpenMP's own policy.
   ``omp_wait_policy: default`` leaves the OpenMP library's own policy.
 * ``omp_wait_policy: auto`` (default): ``passive`` when other processes already use half a
   core or more when trav starts (a 0.2 s look at ``/proc/stat``, :func:`choose_wait_policy`),

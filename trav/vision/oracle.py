@@ -42,6 +42,7 @@ import numpy as np
 from scipy import ndimage
 
 from trav.errors import DataError
+from trav.geometry.projection import pixel_lookup
 from trav.registry import SEGMENTERS
 from trav.vision.base import Candidates, PromptableSegmenter
 
@@ -190,7 +191,7 @@ class OracleSegmenter(PromptableSegmenter):
 
     # -- prompts ----------------------------------------------------------------------------
     def _ids_at(self, uv: np.ndarray) -> np.ndarray:
-        return self.regions[self._v(uv), self._u(uv)]
+        return pixel_lookup(self.regions, uv)
 
     def _grow(self, seeds: set[int], banned: set[int]) -> set[int]:
         """``seeds`` plus every region of a seed's class within ``grow_px`` of the mask, to closure."""
@@ -225,17 +226,11 @@ class OracleSegmenter(PromptableSegmenter):
             m = d > 0
             masks.append(m)
             logits.append(d)
-            ins_p = float(m[self._v(pos), self._u(pos)].mean()) if len(pos) else 1.0
-            ins_n = float(m[self._v(neg), self._u(neg)].mean()) if len(neg) else 0.0
+            ins_p = float(pixel_lookup(m, pos).mean()) if len(pos) else 1.0
+            ins_n = float(pixel_lookup(m, neg).mean()) if len(neg) else 0.0
             scores.append(ins_p * (1.0 - ins_n) - 0.02 * k)
         cand = Candidates(np.stack(masks), np.asarray(scores, np.float32), np.stack(logits).astype(np.float32))
         if multimask:
             return cand
         i = self.single_index
         return Candidates(cand.masks[i : i + 1], cand.scores[i : i + 1], cand.logits[i : i + 1])
-
-    def _u(self, uv: np.ndarray) -> np.ndarray:
-        return np.clip(np.rint(uv[:, 0]).astype(np.int64), 0, self.regions.shape[1] - 1)
-
-    def _v(self, uv: np.ndarray) -> np.ndarray:
-        return np.clip(np.rint(uv[:, 1]).astype(np.int64), 0, self.regions.shape[0] - 1)
