@@ -146,8 +146,9 @@ class Mosaic:
         hi = np.floor(xy.max(0) / r).astype(np.int64) + half + 1
         self.ix0, self.iy0 = int(lo[0]), int(lo[1])
         shape = (int(hi[1] - lo[1]), int(hi[0] - lo[0]))
-        need, avail = len(LAYERS) * 4 * shape[0] * shape[1], _available_memory()
-        if avail is not None and need > avail // 2:
+        need = len(LAYERS) * 4 * shape[0] * shape[1]
+        avail = _too_large(need)
+        if avail is not None:
             raise ConfigError(f"map: the drive's mosaic is {shape[1]}x{shape[0]} cells "
                               f"({shape[1] * r:.0f} x {shape[0] * r:.0f} m) and would take {need / 2**30:.1f} GiB "
                               f"({avail / 2**30:.1f} GiB free); raise map.grid.resolution, or map fewer "
@@ -188,9 +189,9 @@ def map_kwargs(ctx: RunContext) -> dict:
     return {**grid, "device": _device(ctx.cfg.map.device)}
 
 
-#: float32 (n, n) planes a TraversabilityMap holds (state 5, scratch 5, bins 4, geometric 1,
-#: footprint 1): what the memory check of :func:`new_map` counts
-_GRID_PLANES = 16
+#: float32 (n, n) planes a TraversabilityMap holds (state 6, scratch 6, bins 4, geometric 1;
+#: its three boolean masks are a float plane's worth together): what :func:`new_map` counts
+_GRID_PLANES = 18
 
 
 def new_map(ctx: RunContext) -> TraversabilityMap:
@@ -203,8 +204,8 @@ def new_map(ctx: RunContext) -> TraversabilityMap:
         raise ConfigError(f"map.grid.resolution: must be > 0 m per cell, got {res}; e.g. map.grid.resolution=0.1")
     n = int(round(size / res))
     need = _GRID_PLANES * 4 * n * n
-    avail = _available_memory()
-    if avail is not None and need > avail // 2:
+    avail = _too_large(need)
+    if avail is not None:
         raise ConfigError(f"map.grid: a {size:g} m grid at {res:g} m is {n}x{n} cells and would take "
                           f"{need / 2**30:.1f} GiB (this machine has {avail / 2**30:.1f} GiB free); "
                           "raise map.grid.resolution or lower map.grid.size")
@@ -212,6 +213,13 @@ def new_map(ctx: RunContext) -> TraversabilityMap:
         return TraversabilityMap(**kw)
     except (ValueError, TypeError) as e:
         raise ConfigError(f"map.grid: {e}") from None
+
+
+def _too_large(need: int) -> int | None:
+    """The bytes of memory available when ``need`` bytes exceed half of them, else None (also
+    where the available memory is unknown)."""
+    avail = _available_memory()
+    return avail if avail is not None and need > avail // 2 else None
 
 
 def _available_memory() -> int | None:
