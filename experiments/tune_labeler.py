@@ -1,13 +1,16 @@
 """Choose a labeler's own knobs on dev worlds, never on a world a reported table scores.
 
 ``python -m experiments.tune_labeler labeler=ours --grid labeler.sim_quantile=1,5,10
---grid labeler.sim_margin=0.8,0.9,1.0 [--dev-seeds 100,101,102] [override ...]``
+--grid labeler.sim_margin=0.8,0.9,1.0 [--dev-seeds 100,101,102] [--dev-kinds offroad,urban,campus]
+[override ...]``
 
 The procedure, the same for every labeler:
 
 1. Every point of the grid (the product of the ``--grid`` lists) labels the training split
-   (``stages=[label]``) of each dev world, ``dataset.seed`` = each of ``--dev-seeds``; all
-   other settings are the command's overrides on trav's defaults.
+   (``stages=[label]``) of each dev world: ``dataset.seed`` = each of ``--dev-seeds``, and with
+   ``--dev-kinds`` each of those world kinds (``dataset.kind``; one knob for every kind of
+   scene, as a scene-agnostic labeler needs); all other settings are the command's overrides
+   on trav's defaults.
 2. A point's score is its label IoU (``label/iou``) averaged over the dev worlds; the best
    point wins, ties to the first point in grid order (the grid's first values are the paper's
    or the current defaults, so a tie keeps them).
@@ -63,10 +66,12 @@ def check_dev_worlds(cfg, seeds: list[int]) -> None:
 
 
 def tune(overrides: list[str], grid: list[tuple[str, list[str]]], seeds: list[int], out: Path,
-         run_fn=None) -> dict:
+         run_fn=None, kinds: list[str] | None = None) -> dict:
     """Run the procedure (module docstring); returns ``{"points": [...], "best": {...}}``.
 
-    ``run_fn(cfg, out_dir) -> metrics`` defaults to :func:`trav.run.run`."""
+    ``kinds``: world kinds (``dataset.kind``) to tune over, each with every seed; ``None``: the
+    overrides' (or the default) kind. ``run_fn(cfg, out_dir) -> metrics`` defaults to
+    :func:`trav.run.run`."""
     from hydra import compose, initialize_config_dir
     from hydra.core.global_hydra import GlobalHydra
 
@@ -81,21 +86,23 @@ def tune(overrides: list[str], grid: list[tuple[str, list[str]]], seeds: list[in
             return compose(config_name="config", overrides=[*overrides, "stages=[label]", *extra])
 
     check_dev_worlds(cfg_for([]), seeds)
+    worlds = [(k, s) for k in (kinds or [None]) for s in seeds]
     points = []
     keys = [k for k, _ in grid]
     for values in itertools.product(*[v for _, v in grid]):
         setting = [f"{k}={v}" for k, v in zip(keys, values, strict=True)]
         ious = []
-        for s in seeds:
-            cfg = cfg_for([*setting, f"dataset.seed={s}"])
+        for kind, s in worlds:
+            cfg = cfg_for([*setting, f"dataset.seed={s}", *([f"dataset.kind={kind}"] if kind else [])])
             check_dev_worlds(cfg, [int(cfg.dataset.seed)])
             tag = "_".join(f"{k.split('.')[-1]}{v}" for k, v in zip(keys, values, strict=True)) or "defaults"
-            m = run_fn(cfg, out / f"seed{s}" / tag)
+            m = run_fn(cfg, out / f"{kind + '_' if kind else ''}seed{s}" / tag)
             ious.append(float(m["label/iou"]))
         points.append({"setting": setting, "iou": ious, "mean_iou": sum(ious) / len(ious)})
         log.info("%s: label IoU %s", " ".join(setting), ious)
     best = max(points, key=lambda p: p["mean_iou"])  # max keeps the first of equal means
-    result = {"overrides": overrides, "dev_seeds": seeds, "points": points, "best": best}
+    result = {"overrides": overrides, "dev_seeds": seeds, "dev_worlds": [f"{k or 'default'}:{s}" for k, s in worlds],
+              "points": points, "best": best}
     out.mkdir(parents=True, exist_ok=True)
     (out / "tune.json").write_text(json.dumps(result, indent=2))
     return result
@@ -111,7 +118,7 @@ def report(result: dict, argv: list[str]) -> str:
                      f"{mark}{100 * p['mean_iou']:.1f}{mark} |")
     chosen = "\n".join(f"{s.split('=')[0].split('.')[-1]}: {s.split('=', 1)[1]}   # chosen by: python -m "
                        f"experiments.tune_labeler {' '.join(argv)}" for s in result["best"]["setting"])
-    return ("\n".join(lines) + f"\n\ndev worlds: dataset.seed in {result['dev_seeds']}; for the labeler's conf:\n\n"
+    return ("\n".join(lines) + f"\n\ndev worlds (kind:seed): {', '.join(result['dev_worlds'])}; for the labeler's conf:\n\n"
             + chosen + "\n")
 
 
@@ -121,12 +128,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("overrides", nargs="*", help="trav overrides (labeler=ours dataset=synthetic_hard ...)")
     ap.add_argument("--grid", action="append", default=[], help="key=v1,v2,...: one axis of the grid")
     ap.add_argument("--dev-seeds", default="100,101,102", help="world seeds (dataset.seed) to tune on")
+    ap.add_argument("--dev-kinds", default="", help="world kinds (dataset.kind), each with every dev seed; "
+                    "default: the overrides' kind")
     ap.add_argument("--out", type=Path, default=Path("outputs/tune_labeler"), help="where the runs go")
     a = ap.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     try:
         seeds = [int(s) for s in a.dev_seeds.split(",")]
-        result = tune(a.overrides, parse_grid(a.grid), seeds, a.out)
+        kinds = [k for k in a.dev_kinds.split(",") if k] or None
+        result = tune(a.overrides, parse_grid(a.grid), seeds, a.out, kinds=kinds)
     except TravError as e:
         print(f"trav: error: {one_line(str(e))}", file=sys.stderr)
         return 1

@@ -34,3 +34,19 @@ def test_the_tuner_picks_the_best_mean_over_dev_worlds(tmp_path):
     assert (tmp_path / "tune.json").is_file()
     with pytest.raises(ConfigError, match="expected key=v1,v2"):
         parse_grid(["labeler.sim_margin"])
+
+
+def test_the_tuner_runs_every_kind_with_every_seed(tmp_path):
+    seen = []
+
+    def run(cfg, out):
+        seen.append((str(cfg.dataset.kind), int(cfg.dataset.seed)))
+        # urban prefers 0.8, off-road 1.0: the mean over both kinds decides (0.9 ties neither)
+        best = 0.8 if cfg.dataset.kind == "urban" else 1.0
+        return {"label/iou": 0.9 - 2 * abs(float(cfg.labeler.sim_margin) - best) * (1.5 if cfg.dataset.kind == "urban" else 1)}
+    r = tune(["labeler=ours"], parse_grid(["labeler.sim_margin=1.0,0.8"]), [100, 101], tmp_path, run,
+             kinds=["offroad", "urban"])
+    assert sorted(set(seen)) == [("offroad", 100), ("offroad", 101), ("urban", 100), ("urban", 101)]
+    assert len(seen) == 8
+    assert r["best"]["setting"] == ["labeler.sim_margin=0.8"]  # urban's loss at 1.0 is the larger
+    assert r["dev_worlds"] == ["offroad:100", "offroad:101", "urban:100", "urban:101"]
