@@ -1,11 +1,16 @@
-"""Which step of ``labeler=ours`` loses a traversable pixel, or adds an obstacle pixel?
+"""Which step of a labeler's pipeline loses a traversable pixel, or adds an obstacle pixel?
 
 ``python -m experiments.label_attribution RUN_OR_SWEEP_DIR [--frames N] [--split train]``
 
-For each run dir (a ``trav.run`` output with ``config.yaml``; a sweep dir: each of its runs),
-the run's labeler is rebuilt from its config and relabels up to ``--frames`` frames of the
-split (spread over it), in memory, and every pixel the label gets wrong is attributed to a step
-of the paper's pipeline (Sec. III-A), in its order:
+For each run dir (a ``trav.run`` output with ``config.yaml``; a sweep dir: each of its runs,
+e.g. Table I's ``labeler=evaa,ralcf,ours``), the run's labeler is rebuilt from its config and
+relabels up to ``--frames`` frames of the split (spread over it), in memory, and every pixel the
+label gets wrong (a GT-traversable pixel labelled 0: "lost"; a GT-obstacle pixel labelled 1:
+"added") is attributed to one step of that labeler's pipeline, from the label's debug dict.
+Each labeler has its own step list (:data:`LABELER_STEPS`); a labeler without one is refused
+(in a sweep: that run is skipped with a message, the others are attributed).
+
+``labeler=ours``: the paper's pipeline (Sec. III-A), in its order:
 
 ===============  ==========================================================================
 step             a pixel is "in" after this step when ...
@@ -26,10 +31,38 @@ still out: the step that added it for good (``sam_fp`` when it was never out). W
 prompts (``ablation=wo_rp``) the final call is the footprint call, so its steps ``p_pos`` /
 ``p_neg`` still describe the prompts it would have had.
 
+``labeler=ralcf`` (:mod:`trav.labelers.ralcf`): its camera and LiDAR streams run in parallel
+and are fused by their mean, then a dense CRF makes the label, so the steps are not a
+sequence: a wrong pixel goes to the stream(s) that voted for the wrong side, or to the CRF when
+the fused score was on the right side. A stream "calls a pixel traversable" when its score is
+> 0.5 (the label's own threshold); a NaN LiDAR score (nothing interpolates there) calls
+nothing. ``fused`` is the debug dict's fused score, NaN read as 0 (what the CRF is given).
+
+===============  ==========================================================================
+step             a lost pixel (GT 1, label 0) / an added pixel (GT 0, label 1) when ...
+===============  ==========================================================================
+``camera``       fused <= 0.5 and only the camera did not call it traversable (the LiDAR
+                 did; the camera pulled the mean below) / fused > 0.5 and only the camera
+                 called it traversable (LiDAR <= 0.5 or NaN)
+``lidar``        fused <= 0.5 and only the LiDAR did not (<= 0.5; the camera did) / fused
+                 > 0.5 and only the LiDAR called it traversable
+``both``         fused <= 0.5 and neither stream called it traversable (camera <= 0.5,
+                 LiDAR <= 0.5 or NaN) / fused > 0.5 and both did
+``fusion``       fused <= 0.5 although both streams called it traversable / fused > 0.5
+                 although neither did: the fused score does not follow from the streams
+                 (empty with RALCF's mean, where both defined; a check, it shows a debug dict
+                 or a fusion rule that disagrees)
+``crf``          fused > 0.5 (the fusion had it right) and the CRF removed it / fused <= 0.5
+                 and the CRF added it
+===============  ==========================================================================
+
+``labeler=evaa`` (:mod:`trav.labelers.evaa`): one step, ``sam_fp`` (the footprint-prompted
+SAM mask, the highest-scored candidate, is the label), so every wrong pixel is ``sam_fp``.
+
 Writes ``<run>/attribution/attribution.md`` (a table per class: the share of its pixels lost
-or added by each step) and ``<run>/attribution/attr_<frame>.png`` (the image; lost pixels
-coloured by step). It relabels, so it takes the labeler's time per frame (no store is read or
-written). RALCF's steps are not attributed yet.
+or added by each of the labeler's steps) and ``<run>/attribution/attr_<frame>.png`` (the image;
+wrong pixels coloured by step). It relabels, so it takes the labeler's time per frame (no store
+is read or written).
 """
 
 from __future__ import annotations
@@ -43,9 +76,18 @@ import numpy as np
 
 log = logging.getLogger("experiments.label_attribution")
 
-STEPS = ("sam_fp", "sim", "m_sem", "p_pos", "p_neg", "final_sam", "retrieval")
+STEPS = ("sam_fp", "sim", "m_sem", "p_pos", "p_neg", "final_sam", "retrieval")  # labeler=ours
+RALCF_STEPS = ("camera", "lidar", "both", "fusion", "crf")
+EVAA_STEPS = ("sam_fp",)
+LABELER_STEPS = {"ours": STEPS, "ralcf": RALCF_STEPS, "evaa": EVAA_STEPS}
 COLOURS = {"sam_fp": (230, 25, 75), "sim": (245, 130, 48), "m_sem": (255, 225, 25), "p_pos": (60, 180, 75),
-           "p_neg": (0, 130, 200), "final_sam": (145, 30, 180), "retrieval": (240, 50, 230)}
+           "p_neg": (0, 130, 200), "final_sam": (145, 30, 180), "retrieval": (240, 50, 230),
+           "camera": (245, 130, 48), "lidar": (0, 130, 200), "both": (230, 25, 75), "fusion": (255, 225, 25),
+           "crf": (60, 180, 75)}
+
+
+class NotAttributed(Exception):
+    """The run's labeler has no step list here (:data:`LABELER_STEPS`)."""
 
 
 def _regions(classes: np.ndarray | None, gt: np.ndarray) -> np.ndarray:
@@ -100,8 +142,42 @@ def attribute(gt: np.ndarray, label: np.ndarray, inside: np.ndarray) -> np.ndarr
     return out
 
 
-def class_table(records: list[tuple[np.ndarray, np.ndarray, np.ndarray]], names: dict[int, str]) -> str:
-    """Markdown: per class, its pixels (GT not ignored), % lost or added by each step.
+def ralcf_attribute(gt: np.ndarray, label: np.ndarray, debug: dict) -> np.ndarray:
+    """(H, W) int8 per pixel: the index in :data:`RALCF_STEPS` of the step a wrong pixel of a
+    ``ralcf`` label is attributed to (module docstring), -1 where the label is right or GT is
+    255. ``debug``: the label's ``camera_score``, ``lidar_score`` (NaN: none) and ``fused``."""
+    cam = np.asarray(debug["camera_score"], np.float32) > 0.5
+    lid = np.asarray(debug["lidar_score"], np.float32) > 0.5  # NaN: False (calls nothing)
+    fused = np.nan_to_num(np.asarray(debug["fused"], np.float32), nan=0.0) > 0.5
+    lost = (gt == 1) & (label == 0)
+    added = (gt == 0) & (label == 1)
+    # per pixel, the streams that voted for the label's (wrong) side
+    cam_wrong = np.where(lost, ~cam, cam)
+    lid_wrong = np.where(lost, ~lid, lid)
+    fused_wrong = np.where(lost, ~fused, fused)
+    step = np.select([~fused_wrong, cam_wrong & lid_wrong, cam_wrong, lid_wrong],
+                     [RALCF_STEPS.index(s) for s in ("crf", "both", "camera", "lidar")],
+                     RALCF_STEPS.index("fusion")).astype(np.int8)
+    return np.where(lost | added, step, np.int8(-1)).astype(np.int8)
+
+
+def attribute_label(name: str, gt: np.ndarray, label: np.ndarray, debug: dict,
+                    pixel_classes: np.ndarray | None = None) -> np.ndarray:
+    """(H, W) int8: the attribution of labeler ``name``'s label (indices in
+    ``LABELER_STEPS[name]``; -1: right or ignored)."""
+    if name == "ours":
+        return attribute(gt, label, step_masks(debug, _regions(pixel_classes, gt)))
+    if name == "ralcf":
+        return ralcf_attribute(gt, label, debug)
+    if name == "evaa":  # the label is the chosen candidate: every wrong pixel is sam_fp's
+        return attribute(gt, label, np.asarray(debug["candidates"], bool)[int(debug["chosen"])][None])
+    raise NotAttributed(f"labeler={name}: no step list (attributed: {', '.join(LABELER_STEPS)})")
+
+
+def class_table(records: list[tuple[np.ndarray, np.ndarray, np.ndarray]], names: dict[int, str],
+                steps: tuple[str, ...] = STEPS) -> str:
+    """Markdown: per class, its pixels (GT not ignored), % lost or added by each of ``steps``
+    (the labeler's step list; the attribution's values index it).
 
     ``records``: per frame ``(classes (H, W), gt (H, W), attribution (H, W))``."""
     rows = {}
@@ -110,30 +186,30 @@ def class_table(records: list[tuple[np.ndarray, np.ndarray, np.ndarray]], names:
             m = (classes == c) & (gt != 255)
             if not m.any():
                 continue
-            r = rows.setdefault(int(c), {"n": 0, "trav": 0, **{s: 0 for s in STEPS}})
+            r = rows.setdefault(int(c), {"n": 0, "trav": 0, **{s: 0 for s in steps}})
             r["n"] += int(m.sum())
             r["trav"] += int((m & (gt == 1)).sum())
-            for k, s in enumerate(STEPS):
+            for k, s in enumerate(steps):
                 r[s] += int((m & (att == k)).sum())
-    head = "| class | GT | pixels | wrong | " + " | ".join(STEPS) + " |"
-    lines = [head, "|" + "---|" * (4 + len(STEPS))]
+    head = "| class | GT | pixels | wrong | " + " | ".join(steps) + " |"
+    lines = [head, "|" + "---|" * (4 + len(steps))]
     for c, r in sorted(rows.items(), key=lambda kv: -kv[1]["n"]):
         kind = "traversable (lost)" if r["trav"] * 2 >= r["n"] else "obstacle (added)"
-        wrong = sum(r[s] for s in STEPS)
-        cells = [f"{100 * r[s] / r['n']:.1f}" if r[s] else "" for s in STEPS]
+        wrong = sum(r[s] for s in steps)
+        cells = [f"{100 * r[s] / r['n']:.1f}" if r[s] else "" for s in steps]
         lines.append(f"| {names.get(c, str(c))} | {kind} | {r['n']} | {100 * wrong / r['n']:.1f} | "
                      + " | ".join(cells) + " |")
     return "\n".join(lines)
 
 
-def figure(image: np.ndarray, att: np.ndarray, path: Path, title: str) -> None:
+def figure(image: np.ndarray, att: np.ndarray, path: Path, title: str, steps: tuple[str, ...] = STEPS) -> None:
     import matplotlib.pyplot as plt
     from matplotlib.patches import Patch
 
     from trav.viz import save_figure
 
     over = image.astype(np.float32) * 0.45
-    for k, s in enumerate(STEPS):
+    for k, s in enumerate(steps):
         over[att == k] = COLOURS[s]
     fig, ax = plt.subplots(1, 2, figsize=(10, 3.4))
     ax[0].imshow(image)
@@ -142,7 +218,7 @@ def figure(image: np.ndarray, att: np.ndarray, path: Path, title: str) -> None:
     ax[1].set_title("wrong pixels by the step that lost / added them")
     for a in ax:
         a.axis("off")
-    ax[1].legend(handles=[Patch(color=np.array(COLOURS[s]) / 255, label=s) for s in STEPS],
+    ax[1].legend(handles=[Patch(color=np.array(COLOURS[s]) / 255, label=s) for s in steps],
                  loc="center left", bbox_to_anchor=(1.0, 0.5), fontsize=7)
     fig.suptitle(title)
     save_figure(fig, path)
@@ -158,8 +234,11 @@ def attribute_run(run_dir: Path, frames: int = 12, split: str = "train") -> Path
     from trav.stages.label import build_labeler
 
     cfg = OmegaConf.load(run_dir / "config.yaml")
-    if str(cfg.labeler.name) != "ours":
-        raise SystemExit(f"{run_dir}: labeler={cfg.labeler.name}: only labeler=ours is attributed so far")
+    name = str(cfg.labeler.name)
+    if name not in LABELER_STEPS:
+        raise NotAttributed(f"{run_dir}: labeler={name}: no step list for it (attributed: "
+                            f"{', '.join(LABELER_STEPS)})")
+    steps = LABELER_STEPS[name]
     out = run_dir / "attribution"
     out.mkdir(exist_ok=True)
     ctx = RunContext(cfg, out)
@@ -179,15 +258,19 @@ def attribute_run(run_dir: Path, frames: int = 12, split: str = "train") -> Path
             log.info("%s skipped: %s", frame.key, e)
             continue
         classes = frame.pixel_classes if frame.pixel_classes is not None else frame.gt.astype(np.int32)
-        att = attribute(frame.gt, res.dense, step_masks(res.debug, _regions(frame.pixel_classes, frame.gt)))
+        att = attribute_label(name, frame.gt, res.dense, res.debug, frame.pixel_classes)
         records.append((classes, frame.gt, att))
         if n < 4:
-            figure(frame.image, att, out / f"attr_{frame.key}.png", f"{run_dir.name}: {frame.key}")
-    seg = cfg.get("segmenter", {}).get("name", "?")
-    md = (f"**Label attribution**, {run_dir} (labeler=ours, segmenter={seg}, {len(records)} frames of "
-          f"{split}): per class, % of its pixels that the label gets wrong, split by the step that lost "
+            figure(frame.image, att, out / f"attr_{frame.key}.png", f"{run_dir.name} ({name}): {frame.key}", steps)
+    # the backend the labeler's steps run on: features for RALCF, the segmenter for the others
+    group = "features" if name == "ralcf" else "segmenter"
+    backend = (cfg.get(group) or {}).get("name", "?")
+    how = ("the stream(s) or the CRF that" if name == "ralcf" else "the step that")
+    n_frames = f"{len(records)} frame" + ("" if len(records) == 1 else "s")
+    md = (f"**Label attribution of labeler={name}**, {run_dir} ({group}={backend}, {n_frames} of "
+          f"{split}): per class, % of its pixels that the label gets wrong, split by {how} lost "
           "(traversable classes) or added (obstacle classes) them (experiments/label_attribution.py).\n\n"
-          + class_table(records, names) + "\n")
+          + class_table(records, names, steps) + "\n")
     (out / "attribution.md").write_text(md)
     print(md)
     return out / "attribution.md"
@@ -205,9 +288,14 @@ def main(argv: list[str] | None = None) -> int:
     if not runs:
         print(f"trav: error: {a.path}: no run dir (config.yaml) there", file=sys.stderr)
         return 1
+    refused = 0
     for r in runs:
-        attribute_run(r, a.frames, a.split)
-    return 0
+        try:
+            attribute_run(r, a.frames, a.split)
+        except NotAttributed as e:  # one run's labeler: the sweep's other runs still go
+            print(f"trav: error: {e}", file=sys.stderr)
+            refused += 1
+    return 1 if refused else 0
 
 
 if __name__ == "__main__":
