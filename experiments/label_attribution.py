@@ -34,26 +34,24 @@ prompts (``ablation=wo_rp``) the final call is the footprint call, so its steps 
 ``labeler=ralcf`` (:mod:`trav.labelers.ralcf`): its camera and LiDAR streams run in parallel
 and are fused by their mean, then a dense CRF makes the label, so the steps are not a
 sequence: a wrong pixel goes to the stream(s) that voted for the wrong side, or to the CRF when
-the fused score was on the right side. A stream "calls a pixel traversable" when its score is
-> 0.5 (the label's own threshold); a NaN LiDAR score (nothing interpolates there) calls
-nothing. ``fused`` is the debug dict's fused score, NaN read as 0 (what the CRF is given).
+the fused score was on the right side. A stream "calls a pixel traversable" when its score
+is > 0.5 (the label's own threshold); where nothing interpolates, the LiDAR score is NaN and
+the fused score is the camera's alone. ``fused`` is the debug dict's fused score, NaN read as 0
+(what the CRF is given). "Wrong side": <= 0.5 for a lost pixel (GT 1, label 0), > 0.5 for an
+added one (GT 0, label 1). In this order, the first that holds:
 
 ===============  ==========================================================================
-step             a lost pixel (GT 1, label 0) / an added pixel (GT 0, label 1) when ...
+step             a wrong pixel goes here when ...
 ===============  ==========================================================================
-``camera``       fused <= 0.5 and only the camera did not call it traversable (the LiDAR
-                 did; the camera pulled the mean below) / fused > 0.5 and only the camera
-                 called it traversable (LiDAR <= 0.5 or NaN)
-``lidar``        fused <= 0.5 and only the LiDAR did not (<= 0.5; the camera did) / fused
-                 > 0.5 and only the LiDAR called it traversable
-``both``         fused <= 0.5 and neither stream called it traversable (camera <= 0.5,
-                 LiDAR <= 0.5 or NaN) / fused > 0.5 and both did
-``fusion``       fused <= 0.5 although both streams called it traversable / fused > 0.5
-                 although neither did: the fused score does not follow from the streams
-                 (empty with RALCF's mean, where both defined; a check, it shows a debug dict
+``crf``          the fused score was on the right side: the CRF removed / added it
+``no_lidar``     the LiDAR has no score there (NaN) and the camera, alone, was on the wrong
+                 side (the blind zone near the robot, rows above the interpolation's reach)
+``both``         both streams were on the wrong side
+``camera``       only the camera was (the LiDAR was right, and was outvoted in the mean)
+``lidar``        only the LiDAR was (the camera was right, and was outvoted)
+``fusion``       no stream was, yet the fused score is on the wrong side: it does not follow
+                 from the streams (empty with RALCF's mean; a check that shows a debug dict
                  or a fusion rule that disagrees)
-``crf``          fused > 0.5 (the fusion had it right) and the CRF removed it / fused <= 0.5
-                 and the CRF added it
 ===============  ==========================================================================
 
 ``labeler=evaa`` (:mod:`trav.labelers.evaa`): one step, ``sam_fp`` (the footprint-prompted
@@ -77,13 +75,13 @@ import numpy as np
 log = logging.getLogger("experiments.label_attribution")
 
 STEPS = ("sam_fp", "sim", "m_sem", "p_pos", "p_neg", "final_sam", "retrieval")  # labeler=ours
-RALCF_STEPS = ("camera", "lidar", "both", "fusion", "crf")
+RALCF_STEPS = ("camera", "lidar", "both", "no_lidar", "fusion", "crf")
 EVAA_STEPS = ("sam_fp",)
 LABELER_STEPS = {"ours": STEPS, "ralcf": RALCF_STEPS, "evaa": EVAA_STEPS}
 COLOURS = {"sam_fp": (230, 25, 75), "sim": (245, 130, 48), "m_sem": (255, 225, 25), "p_pos": (60, 180, 75),
            "p_neg": (0, 130, 200), "final_sam": (145, 30, 180), "retrieval": (240, 50, 230),
-           "camera": (245, 130, 48), "lidar": (0, 130, 200), "both": (230, 25, 75), "fusion": (255, 225, 25),
-           "crf": (60, 180, 75)}
+           "camera": (245, 130, 48), "lidar": (0, 130, 200), "both": (230, 25, 75), "no_lidar": (70, 240, 240),
+           "fusion": (255, 225, 25), "crf": (60, 180, 75)}
 
 
 class NotAttributed(Exception):
@@ -147,18 +145,20 @@ def ralcf_attribute(gt: np.ndarray, label: np.ndarray, debug: dict) -> np.ndarra
     ``ralcf`` label is attributed to (module docstring), -1 where the label is right or GT is
     255. ``debug``: the label's ``camera_score``, ``lidar_score`` (NaN: none) and ``fused``."""
     cam = np.asarray(debug["camera_score"], np.float32) > 0.5
-    lid = np.asarray(debug["lidar_score"], np.float32) > 0.5  # NaN: False (calls nothing)
+    lidar = np.asarray(debug["lidar_score"], np.float32)
+    has_lidar = np.isfinite(lidar)
+    lid = lidar > 0.5
     fused = np.nan_to_num(np.asarray(debug["fused"], np.float32), nan=0.0) > 0.5
     lost = (gt == 1) & (label == 0)
     added = (gt == 0) & (label == 1)
-    # per pixel, the streams that voted for the label's (wrong) side
+    # per pixel, whether each score was on the label's (wrong) side
     cam_wrong = np.where(lost, ~cam, cam)
-    lid_wrong = np.where(lost, ~lid, lid)
+    lid_wrong = has_lidar & np.where(lost, ~lid, lid)
     fused_wrong = np.where(lost, ~fused, fused)
-    step = np.select([~fused_wrong, cam_wrong & lid_wrong, cam_wrong, lid_wrong],
-                     [RALCF_STEPS.index(s) for s in ("crf", "both", "camera", "lidar")],
-                     RALCF_STEPS.index("fusion")).astype(np.int8)
-    return np.where(lost | added, step, np.int8(-1)).astype(np.int8)
+    order = ("crf", "no_lidar", "both", "camera", "lidar")
+    step = np.select([~fused_wrong, ~has_lidar & cam_wrong, cam_wrong & lid_wrong, cam_wrong, lid_wrong],
+                     [RALCF_STEPS.index(s) for s in order], RALCF_STEPS.index("fusion"))
+    return np.where(lost | added, step, -1).astype(np.int8)
 
 
 def attribute_label(name: str, gt: np.ndarray, label: np.ndarray, debug: dict,

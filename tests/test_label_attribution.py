@@ -71,11 +71,11 @@ RALCF_CASES = [
     (1, 0, 0.1, 0.8, "camera"),   # lost: only the camera said no, and its vote pulled the mean to 0.45
     (1, 0, 0.9, 0.0, "lidar"),    # lost: only the LiDAR said no (mean 0.45)
     (1, 0, 0.2, 0.4, "both"),     # lost: both said no
-    (1, 0, 0.3, NAN, "both"),     # lost: the camera said no, the LiDAR said nothing
+    (1, 0, 0.3, NAN, "no_lidar"),  # lost: the camera said no, the LiDAR said nothing
     (1, 0, 0.9, 0.3, "crf"),      # lost: fused 0.6 was traversable, the CRF removed it
     (1, 0, 0.9, NAN, "crf"),      # lost: fused = camera 0.9, the CRF removed it
     (0, 1, 0.9, 0.2, "camera"),   # added: only the camera called it traversable (mean 0.55)
-    (0, 1, 0.9, NAN, "camera"),   # added: the camera alone (no LiDAR there)
+    (0, 1, 0.9, NAN, "no_lidar"),  # added: the camera alone (no LiDAR there)
     (0, 1, 0.3, 0.9, "lidar"),    # added: only the LiDAR (mean 0.6)
     (0, 1, 0.8, 0.7, "both"),     # added: both
     (0, 1, 0.1, 0.6, "crf"),      # added: fused 0.35, the CRF added it
@@ -122,7 +122,7 @@ def test_ralcf_mean_fusion_never_reaches_the_fusion_step():
     att = ralcf_attribute(gt, label, {"camera_score": cam, "lidar_score": lid, "fused": fuse_mean(lid, cam)})
     assert ((att >= 0) == (gt != label)).all()
     assert not (att == RALCF_STEPS.index("fusion")).any()
-    assert set(np.unique(att[att >= 0])) == {RALCF_STEPS.index(s) for s in ("camera", "lidar", "both", "crf")}
+    assert set(np.unique(att[att >= 0])) == {RALCF_STEPS.index(s) for s in ("camera", "lidar", "both", "no_lidar", "crf")}
 
 
 def test_the_class_table_takes_the_labelers_steps():
@@ -132,12 +132,13 @@ def test_the_class_table_takes_the_labelers_steps():
     head = [c.strip() for c in md.splitlines()[0].split("|")[1:-1]]
     assert head == ["class", "GT", "pixels", "wrong", *RALCF_STEPS]
     row = {ln.split("|")[1].strip(): [c.strip() for c in ln.split("|")[2:-1]] for ln in md.splitlines()[2:]}
-    # road: 8 pixels, 7 lost (camera 1, lidar 1, both 2, crf 2, fusion 1)
+    # road: 8 pixels, 7 lost (camera 1, lidar 1, both 1, no_lidar 1, fusion 1, crf 2)
     assert row["road"][:3] == ["traversable (lost)", "8", "87.5"]
-    assert row["road"][3:] == ["12.5", "12.5", "25.0", "12.5", "25.0"]
-    # grass: 7 pixels (the ignored one is no pixel of it), 6 added (camera 2, lidar 1, both 1, crf 2)
+    assert row["road"][3:] == ["12.5", "12.5", "12.5", "12.5", "12.5", "25.0"]
+    # grass: 7 pixels (the ignored one is no pixel of it), 6 added (crf 2, each other step 1 but fusion)
+    one, two = f"{100 / 7:.1f}", f"{100 * 2 / 7:.1f}"
     assert row["grass"][:3] == ["obstacle (added)", "7", "85.7"]
-    assert row["grass"][3:] == [f"{100 * 2 / 7:.1f}", f"{100 / 7:.1f}", f"{100 / 7:.1f}", "", f"{100 * 2 / 7:.1f}"]
+    assert row["grass"][3:] == [one, one, one, one, "", two]
 
 
 def test_evaa_every_wrong_pixel_is_the_footprint_sam_mask():
