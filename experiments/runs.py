@@ -59,6 +59,25 @@ def _ablation_tag(overrides: list[str]) -> str:
     return ""
 
 
+#: labelers whose labels depend on the promptable segmenter (``segmenter=``)
+SEGMENTER_LABELERS = {"evaa", "ours"}
+#: the default segmenter (no tag in a method's name)
+DEFAULT_SEGMENTER = "opencv"
+
+
+def _segmenter_tag(cfg: dict, labeler: str) -> str:
+    """`` [oracle]``, `` [oracle, jitter_px=4]``: a segmenter other than the default, with its
+    non-zero noise settings, so that rows of one sweep over segmenters stay apart (a labeler
+    that uses no segmenter gets no tag)."""
+    seg = cfg.get("segmenter") or {}
+    name = str(seg.get("name", DEFAULT_SEGMENTER))
+    if labeler not in SEGMENTER_LABELERS or name == DEFAULT_SEGMENTER:
+        return ""
+    noise = seg.get("noise") or {}
+    bits = [f"{k}={v}" for k, v in noise.items() if k != "seed" and v not in (0, 0.0, None)]
+    return f" [{', '.join([name, *bits])}]"
+
+
 def labeling_method(cfg: dict, overrides: list[str] = ()) -> str:
     lab = cfg.get("labeler") or {}
     name = str(lab.get("name", "?"))
@@ -68,7 +87,8 @@ def labeling_method(cfg: dict, overrides: list[str] = ()) -> str:
             wo.append("RP")
         if lab.get("retrieval", "lowest_negative_activation") != "lowest_negative_activation":
             wo.append("RS")
-    return name + (" w/o " + ", ".join(wo) if wo else "") + _ablation_tag(list(overrides))
+    return (name + (" w/o " + ", ".join(wo) if wo else "") + _segmenter_tag(cfg, name)
+            + _ablation_tag(list(overrides)))
 
 
 def estimation_method(cfg: dict, overrides: list[str] = ()) -> str:

@@ -219,3 +219,19 @@ def test_fast_dev_run_runs_are_left_out_with_a_note(tmp_path: Path, caplog):
     fake_run(only / "0", metrics={**lab(0.1, 0.2, 0.2, 0.2), "run/fast_dev_run": 1.0})
     with pytest.raises(NoRunsError, match=r"only 1 trainer\.fast_dev_run run\(s\), left out"):
         collect(only)
+
+
+def test_a_segmenter_other_than_the_default_is_in_the_method_name():
+    from experiments.runs import labeling_method
+
+    ours = {"labeler": {"name": "ours"}}
+    assert labeling_method({**ours, "segmenter": {"name": "opencv"}}) == "ours"
+    assert labeling_method({**ours, "segmenter": {"name": "oracle", "noise": {"jitter_px": 0.0, "seed": 0}}}) \
+        == "ours [oracle]"
+    assert labeling_method({**ours, "segmenter": {"name": "oracle", "noise": {"jitter_px": 4.0, "merge": 0.0,
+                                                                              "split": 0.2, "seed": 3}}}) \
+        == "ours [oracle, jitter_px=4.0, split=0.2]"
+    # RALCF uses no segmenter: one row whatever the segmenter setting
+    assert labeling_method({"labeler": {"name": "ralcf"}, "segmenter": {"name": "oracle"}}) == "ralcf"
+    assert labeling_method({"labeler": {"name": "ours", "refined_prompts": False},
+                            "segmenter": {"name": "sam"}}) == "ours w/o RP [sam]"
