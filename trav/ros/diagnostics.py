@@ -5,7 +5,10 @@
 
 * ``frames``: pairs processed (a traversability image published for each);
 * ``dropped``: images never processed because a newer pair was (the node fell behind);
-* ``unpaired``: images or scans with no partner within ``pair_tolerance``;
+* ``unpaired``: images or scans with no partner within ``pair_tolerance``
+  (``unpaired_images``, ``unpaired_scans``: each stream's share);
+* ``images_received``, ``scans_received``: messages the input subscriptions got (fewer than
+  the camera and the LiDAR sent: lost in the middleware, see docs/ros2.md);
 * ``skipped``: pairs skipped for bad input (encoding, fields, image size);
 * ``no_pose``: scans whose pose could not be interpolated (no map update);
 * ``map_updates``, ``maps_published``;
@@ -75,7 +78,9 @@ def diagnostics_msg(node, stamp):
     from std_msgs.msg import Header
 
     s, q = node.stats, node.pairs
-    vals = {"frames": s.frames, "dropped": q.dropped, "unpaired": q.unpaired, "skipped": s.skipped,
+    vals = {"frames": s.frames, "dropped": q.dropped, "unpaired": q.unpaired,
+            "unpaired_images": q.unpaired_by["image"], "unpaired_scans": q.unpaired_by["scan"],
+            "images_received": q.received["image"], "scans_received": q.received["scan"], "skipped": s.skipped,
             "no_pose": s.no_pose, "map_updates": s.map_updates, "maps_published": s.maps,
             "step_ms_last": s.step[-1] * 1e3 if s.step else float("nan"),
             "step_ms_p50": s.pct(s.step, 50), "step_ms_p90": s.pct(s.step, 90),

@@ -312,8 +312,11 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         node.stop()
         s = node.stats
-        print(f"trav.ros.node: shut down after {s.frames} frames ({node.pairs.dropped} dropped, "
-              f"{node.pairs.unpaired} unpaired, {s.skipped} skipped, {s.map_updates} map updates)", file=sys.stderr)
+        q = node.pairs
+        print(f"trav.ros.node: shut down after {s.frames} frames ({q.dropped} dropped, "
+              f"{q.unpaired} unpaired ({q.unpaired_by['image']} images, {q.unpaired_by['scan']} scans), "
+              f"{s.skipped} skipped, {s.map_updates} map updates; received {q.received['image']} images, "
+              f"{q.received['scan']} scans)", file=sys.stderr)
         node.destroy_node()
         rclpy.try_shutdown()
     return 0

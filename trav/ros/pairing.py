@@ -53,7 +53,9 @@ class PairQueue:
 
     Counters: ``dropped`` (images never processed because a newer pair was, or that fell off
     the queue), ``unpaired`` (messages that can never have a partner: the other stream has
-    moved past them by more than the tolerance), ``pairs`` (pairs handed out).
+    moved past them by more than the tolerance; ``unpaired_by[key]`` per stream), ``pairs``
+    (pairs handed out), ``received[key]`` (messages added per stream: what the subscription
+    got from the middleware, to tell a message lost on the way from one the node discarded).
     Thread-safe: the callbacks add, one worker takes.
     """
 
@@ -64,12 +66,15 @@ class PairQueue:
         self._streams: dict[str, list[Stamped]] = {"image": [], "scan": []}
         self.cond = threading.Condition()
         self.dropped = self.unpaired = self.pairs = 0
+        self.received = {"image": 0, "scan": 0}
+        self.unpaired_by = {"image": 0, "scan": 0}
 
     def add(self, key: str, stamp: float, msg: Any) -> None:
         """Store a message of stream ``key`` (``"image"`` or ``"scan"``), kept sorted by stamp."""
         item = Stamped(float(stamp), msg, time.monotonic())
         with self.cond:
             q = self._streams[key]
+            self.received[key] += 1
             q.insert(bisect.bisect_right([s.stamp for s in q], item.stamp), item)
             while len(q) > self.keep:
                 q.pop(0)
@@ -125,6 +130,7 @@ class PairQueue:
         if out:
             q[:] = keep
             self.unpaired += len(out)
+            self.unpaired_by[key] += len(out)
         return out
 
     def wait(self, timeout: float) -> None:

@@ -233,13 +233,14 @@ def main(argv: list[str] | None = None) -> int:
             if not args.loop:
                 break
         time.sleep(0.5)  # let reliable subscribers receive the last messages
-        print(f"trav.ros.play: {player.frames} frames published in {time.time() - wall0:.1f} s", file=sys.stderr)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except Exception:
         if rclpy.ok():
             raise  # a bug; after SIGINT a publish on the closed context fails, which is the end
     finally:
+        if player.frames:  # also after SIGINT (--loop): what a subscriber's count is compared with
+            print(f"trav.ros.play: {player.frames} frames published in {time.time() - wall0:.1f} s", file=sys.stderr)
         node.destroy_node()
         rclpy.try_shutdown()
     return 0
