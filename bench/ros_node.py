@@ -1,6 +1,6 @@
 """The live node's end-to-end latency over the real ROS 2 middleware (not a test: it prints).
 
-    python bench/ros_node.py [--checkpoint CKPT] [--seconds 20] [--hz 10] [--threads 1]
+    python bench/ros_node.py [--checkpoint CKPT] [--seconds 20] [--hz 10] [--threads 1] [WORLD OVERRIDES]
 
 The player (``python -m trav.ros.play``, ``--stamps now --loop``) publishes the default
 synthetic world's test drive (320 x 192 camera, 32 x 1024 LiDAR; generated on first use) at
@@ -17,12 +17,21 @@ sensitive to the machine's load than the latencies, though not immune: 83 ms qui
 at load 4.3 here; the node fits one core at 10 Hz while it stays under 100 ms). Goals
 (issue 20): p90 <= 100 ms, nothing dropped at 10 Hz. ``ROS_AUTOMATIC_DISCOVERY_RANGE`` set
 in the environment is kept (default LOCALHOST).
+
+Also printed: a frame's size (image + cloud, the largest of the drive) and the Fast DDS profile
+the node and the player load (trav's 16 MiB shared-memory segment unless
+``TRAV_ROS_FASTDDS_PROFILE=0`` or the user's own; docs/ros2.md "Lost messages"), the node's
+count of images and scans its subscriptions received and the player's of frames it published
+over the same run: fewer received than published is the middleware's loss, not the node's.
+``WORLD OVERRIDES`` (Hydra, e.g. ``dataset.robot_body=null``: no blind zone, 565 KB frames)
+play another synthetic world.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -37,14 +46,15 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 
-def default_world_test_drive() -> Path:
-    """The default synthetic world's (generated on first use) test sequence folder."""
+def default_world_test_drive(overrides: list[str] | None = None) -> Path:
+    """The default synthetic world's (generated on first use) test sequence folder; Hydra
+    ``overrides`` (``dataset.robot_body=null``) pick another world."""
     from hydra import compose, initialize_config_dir
 
     from trav.stages.context import build_dataset
 
     with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
-        cfg = compose(config_name="config")
+        cfg = compose(config_name="config", overrides=list(overrides or []))
     ds = build_dataset(cfg.dataset)
     name = ds.sequence_names("test")[0]
     return next(p for p in Path(ds.root).rglob(name) if p.is_dir() and (p / "frames.txt").is_file())
@@ -80,6 +90,7 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=20.0, help="how long to play (the drive loops)")
     ap.add_argument("--hz", type=float, default=10.0, help="frames per second published")
     ap.add_argument("--threads", default="1", help="the node's torch threads")
+    ap.add_argument("world", nargs="*", help="Hydra overrides of the world played (default: the default world)")
     args = ap.parse_args()
 
     env = dict(os.environ)
@@ -89,10 +100,15 @@ def main() -> None:
                PYTHONPATH=os.pathsep.join(filter(None, [str(REPO), os.environ.get("PYTHONPATH")])),
                OMP_NUM_THREADS=str(args.threads))
     os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
-    drive = default_world_test_drive()
+    drive = default_world_test_drive(args.world)
     from trav.datasets.folder import FolderDataset
 
     seq = FolderDataset(root=str(drive.parent)).load_sequence(drive.name)
+    from trav.ros.fastdds import apply_profile
+
+    profile = apply_profile(dict(env))  # what the node and the player will do (each applies it itself)
+    W, H = seq.calib.image_size
+    frame_kb = (W * H * 3 + 16 * max(seq[i].points.shape[0] for i in range(len(seq)))) / 1e3
     recorded_hz = (len(seq) - 1) / (seq.timestamps[-1] - seq.timestamps[0])
     tmp = Path(tempfile.mkdtemp(prefix="trav-bench-ros-"))
     ckpt = args.checkpoint or random_checkpoint(tmp)
@@ -153,6 +169,7 @@ def main() -> None:
     print(f"drive: {drive} ({len(seq)} frames, recorded at {recorded_hz:.1f} Hz, played at {args.hz:g} Hz, looped)")
     print(f"camera {seq.calib.image_size[0]}x{seq.calib.image_size[1]}, checkpoint {ckpt.name}, node threads {args.threads}, "
           f"load average {load0:.2f} -> {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
+    print(f"{'messages':28s} image {W * H * 3 / 1e3:.0f} KB + cloud, {frame_kb:.0f} KB a frame at most; {profile}")
     print(f"{'frames received':28s} {len(got)} of ~{expected:.0f} published in {args.seconds:g} s")
     if len(got):
         p50, p90, p99 = np.percentile(got, [50, 90, 99])
@@ -165,6 +182,9 @@ def main() -> None:
           f"{1e3 * (c1 - c0) / max(1, len(got)):.0f} ms of CPU per frame processed (the budget at {args.hz:g} Hz: "
           f"{1e3 / args.hz:.0f} ms)")
     print(f"{'node':28s} {summary.split(': ', 1)[-1]}")
+    played = re.search(r"(\d+) frames published", (tmp / "play.log").read_text())
+    print(f"{'player':28s} {played.group(1) if played else '?'} frames published over the whole run "
+          "(an image and a scan each; the node's 'received' above counts the same run)")
 
 
 if __name__ == "__main__":

@@ -102,6 +102,19 @@ def test_outputs_arrive_for_the_frames_at_the_recorded_rate(live):
     assert d["frames"] >= len(stamps) and d["skipped"] == 0 and d["no_pose"] == 0
 
 
+def test_the_node_counts_its_inputs_and_sends_through_travs_fastdds_segment(live):
+    from tests.test_ros_fastdds import MIB, shm_segments
+    from trav.ros.fastdds import PROFILE
+
+    d = _diag(live.col)
+    # what the subscriptions got, beside what was paired: a lost message shows as fewer received
+    assert d["images_received"] >= max(d["frames"], 0.9 * N_FRAMES) and d["scans_received"] >= 0.9 * N_FRAMES, d
+    assert d["unpaired"] == d["unpaired_images"] + d["unpaired_scans"]
+    assert f"Fast DDS profile: {PROFILE}" in live.log.read_text()
+    if Path(f"/proc/{live.node.pid}/maps").is_file():
+        assert max(shm_segments(live.node.pid)) >= 16 * MIB  # its outputs (a frame's three) fit many times
+
+
 def test_traversability_equals_the_predictor_on_the_same_frame(live):
     from trav.deploy.predictor import Predictor
     from trav.tools.bag_messages import pointcloud2_to_points

@@ -295,6 +295,13 @@ def main(argv: list[str] | None = None) -> int:
     ``trav: error: ...`` for a bad parameter, calibration or checkpoint."""
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
+    from trav.ros.fastdds import apply_profile
+
+    try:
+        profile = apply_profile()  # before rclpy.init creates the participant
+    except TravError as e:
+        print(f"trav: error: {one_line(str(e))}", file=sys.stderr)
+        return 1
     rclpy.init(args=sys.argv if argv is None else argv)
     try:
         node = TravNode()
@@ -302,6 +309,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"trav: error: {one_line(str(e))}", file=sys.stderr)
         rclpy.try_shutdown()
         return 1
+    node.get_logger().info(profile)
     executor = SingleThreadedExecutor()
     executor.add_node(node)
     node.start()

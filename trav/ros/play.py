@@ -209,6 +209,13 @@ def main(argv: list[str] | None = None) -> int:
     if not events:
         print(f"trav: error: {args.drive}: nothing to play", file=sys.stderr)
         return 1
+    from trav.ros.fastdds import apply_profile
+
+    try:
+        apply_profile()  # its publishers' shared-memory segment holds a frame (trav/ros/fastdds.py)
+    except TravError as e:
+        print(f"trav: error: {one_line(str(e))}", file=sys.stderr)
+        return 1
     rclpy.init(args=["play", *args.ros_args])
     node = rclpy.create_node("trav_play")
     player = Player(node, args, conf)
