@@ -295,6 +295,13 @@ def main(argv: list[str] | None = None) -> int:
     ``trav: error: ...`` for a bad parameter, calibration or checkpoint."""
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
+    from trav.ros.fastdds import apply_profile
+
+    try:
+        profile = apply_profile()  # before rclpy.init creates the participant
+    except TravError as e:
+        print(f"trav: error: {one_line(str(e))}", file=sys.stderr)
+        return 1
     rclpy.init(args=sys.argv if argv is None else argv)
     try:
         node = TravNode()
@@ -302,6 +309,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"trav: error: {one_line(str(e))}", file=sys.stderr)
         rclpy.try_shutdown()
         return 1
+    node.get_logger().info(profile)
     executor = SingleThreadedExecutor()
     executor.add_node(node)
     node.start()
@@ -312,8 +320,11 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         node.stop()
         s = node.stats
-        print(f"trav.ros.node: shut down after {s.frames} frames ({node.pairs.dropped} dropped, "
-              f"{node.pairs.unpaired} unpaired, {s.skipped} skipped, {s.map_updates} map updates)", file=sys.stderr)
+        q = node.pairs
+        print(f"trav.ros.node: shut down after {s.frames} frames ({q.dropped} dropped, "
+              f"{q.unpaired} unpaired ({q.unpaired_by['image']} images, {q.unpaired_by['scan']} scans), "
+              f"{s.skipped} skipped, {s.map_updates} map updates; received {q.received['image']} images, "
+              f"{q.received['scan']} scans)", file=sys.stderr)
         node.destroy_node()
         rclpy.try_shutdown()
     return 0

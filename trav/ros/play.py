@@ -209,6 +209,13 @@ def main(argv: list[str] | None = None) -> int:
     if not events:
         print(f"trav: error: {args.drive}: nothing to play", file=sys.stderr)
         return 1
+    from trav.ros.fastdds import apply_profile
+
+    try:
+        apply_profile()  # its publishers' shared-memory segment holds a frame (trav/ros/fastdds.py)
+    except TravError as e:
+        print(f"trav: error: {one_line(str(e))}", file=sys.stderr)
+        return 1
     rclpy.init(args=["play", *args.ros_args])
     node = rclpy.create_node("trav_play")
     player = Player(node, args, conf)
@@ -233,13 +240,14 @@ def main(argv: list[str] | None = None) -> int:
             if not args.loop:
                 break
         time.sleep(0.5)  # let reliable subscribers receive the last messages
-        print(f"trav.ros.play: {player.frames} frames published in {time.time() - wall0:.1f} s", file=sys.stderr)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except Exception:
         if rclpy.ok():
             raise  # a bug; after SIGINT a publish on the closed context fails, which is the end
     finally:
+        if player.frames:  # also after SIGINT (--loop): what a subscriber's count is compared with
+            print(f"trav.ros.play: {player.frames} frames published in {time.time() - wall0:.1f} s", file=sys.stderr)
         node.destroy_node()
         rclpy.try_shutdown()
     return 0
