@@ -18,8 +18,15 @@ reference_width: 1920        # image width the px values above are given for (RE
 refined_prompts: true        # RP: final SAM call with the refined prompts (false: footprint prompts only = w/o RP)
 retrieval: lowest_negative_activation   # RS: M* = argmin mean activation over P- (highest_score = w/o RS)
 multimask: true              # SAM's three candidates
-sim_quantile: 1              # similarity mask threshold: this percentile of the footprint pixels' own similarity (our choice, TADAP-style; tuned on the synthetic train split)
-sim_margin: 0.9              # ... times this factor (our choice, see sim_quantile)
+# The similarity mask's threshold (a step the paper gives no number for; TADAP-style): the
+# sim_quantile-th percentile of the footprint pixels' own similarity, times sim_margin. Chosen
+# on dev worlds only (seeds 100, 101 of off-road, urban and campus; never a reported table's
+# world) by experiments/tune_labeler.py, a coordinate search (docs/results.md, "Knobs chosen on
+# dev worlds"): the grid sim_quantile=1,5,10 x sim_margin=0.9,0.8,1.0 (best 1 / 0.8, mean dev IoU
+# 88.2, on the grid's edge), then sim_margin=0.8,0.7,0.6 and 0.6,0.5,0.4 at sim_quantile=1:
+# 0.6 best (mean 90.3; 0.5: 90.1, 0.7: 89.7). Before: 1 / 0.9, chosen on the default world's GT.
+sim_quantile: 1              # percentile (our choice, see above)
+sim_margin: 0.6              # factor (our choice, see above)
 min_travel: 0.5              # m: frames whose future poses stay closer than this are skipped ("no future motion")
 min_footprint_px: 20         # frames with fewer footprint pixels in view are skipped
 occlusion: true              # z-buffer the projected LiDAR points

@@ -80,7 +80,7 @@ class OursLabeler(Labeler):
         retrieval: str = "lowest_negative_activation",
         multimask: bool = True,
         sim_quantile: float = 1.0,
-        sim_margin: float = 0.9,
+        sim_margin: float = 0.6,
         min_travel: float = 0.5,
         min_footprint_px: int = 20,
         occlusion: bool = True,

@@ -15,11 +15,12 @@ drivable. We compute:
    similarities of the footprint pixels, times ``margin``. (The absolute cosine level of
    "same surface" differs between backbones, images and datasets; the footprint pixels are
    known to be the drivable surface, so their spread calibrates the threshold per frame. The
-   paper gives no number for this step: ``quantile`` 1 and ``margin`` 0.9, i.e. "at least 90%
-   as similar as all but the 1% least similar footprint pixels", are our choice, picked on the
-   synthetic off-road train split: a footprint spans several surfaces (path and the grass
-   beside it), so its similarity has a long low tail, and higher quantiles cut the far,
-   differently textured parts of the same ground.)
+   paper gives no number for this step: ``quantile`` 1 and ``margin`` 0.6, i.e. "at least 60%
+   as similar as all but the 1% least similar footprint pixels", are our choice, picked by
+   ``experiments/tune_labeler.py`` on dev worlds that no reported table uses
+   (``conf/labeler/ours.yaml`` has the search): a footprint spans several surfaces (path and
+   the grass beside it), so its similarity has a long low tail, and higher quantiles cut the
+   far, differently textured parts of the same ground.)
 4. only the connected components of that mask which touch the footprint are kept (a
    similar-looking but disconnected region, e.g. a distant roof, is not the ground we drive).
 
@@ -83,7 +84,7 @@ def similarity_mask(
     footprint: np.ndarray,
     *,
     quantile: float = 1.0,
-    margin: float = 0.9,
+    margin: float = 0.6,
     min_cover: float = 0.5,
     connected: bool = True,
 ) -> tuple[np.ndarray, np.ndarray]:
