@@ -131,6 +131,13 @@ map:                       # stages=[map]: traversability elevation map along ea
     ramp_start: 1.0        # m (elevation_mapping_cupy ramped_height_range_b)
     geo_window: 1.0        # m: step/slope window, robot-sized (2 x dataset.footprint.radius r)
     min_window_cells: 4    # fewer observed cells in the window: no geometric value
+    step: window           # window: max - min over geo_window (a robot centred on the cell: cells within half a window of
+                           # an obstacle read as its step) | cell: the cell's height above the window's lowest cell (obstacles
+                           # not widened; the robot's size left to the planner's inflation). Dev worlds (docs/deploy.md
+                           # "What limits grass"), whole-drive geo IoU window -> cell: 88.8 -> 92.4, 86.5 -> 92.8, camouflage
+                           # 85.5 -> 91.7, 80.5 -> 91.1, urban 51.9 -> 59.1, campus 25.2 -> 28.1, but geo FPR up on all six
+                           # (6.2 -> 10.5, 9.0 -> 9.1, 5.0 -> 8.0, 4.1 -> 4.5, 61.6 -> 70.0, 89.7 -> 95.0): obstacle rims read
+                           # free, so window stays the default
     c_step: ${oc.select:dataset.labeling.c_step,0.1}     # c_step: the labeler's (paper Sec. IV-C, per dataset)
     c_slope: ${oc.select:dataset.labeling.c_slope,0.15}  # c_slope
     w_step: ${oc.select:dataset.labeling.w_step,0.5}     # w_step

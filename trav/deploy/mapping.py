@@ -27,7 +27,8 @@ Per scan (as elevation_mapping_cupy does, with its defaults where it has one)
    fused into the cell with a 1-D Kalman update. A measurement further than
    ``mahalanobis_thresh`` standard deviations from the cell only raises its variance by
    ``outlier_variance`` (moving objects and outliers fade instead of smearing the surface).
-3. Geometric layer from the map itself: step (max - min elevation) and slope (least-squares
+3. Geometric layer from the map itself: step (max - min elevation; ``step="cell"``: the
+   cell's height above the window's lowest) and slope (least-squares
    plane over the observed cells) in a ``geo_window`` square around each cell, scored with the
    labeler's own ``T_geo`` (:func:`trav.geometry.terrain.t_geo_unit`, same ``c_*``, ``w_*``)
    against baselines ``b_g`` that say how rough the ground the robot drives on is (below).
@@ -80,6 +81,11 @@ LAYERS = ("elevation", "variance", "geo_trav", "sem_trav", "trav", "observed_cou
 #: ``baseline=`` options (see the module docstring).
 BASELINES = ("driven", "ring", "footprint", "zero")
 
+#: ``step=`` options: ``window`` = max - min over the window (a robot centred on the cell: an
+#: obstacle's neighbours within half a window read as its step); ``cell`` = the cell's height
+#: above the window's lowest cell (the cell's own step; obstacles not widened).
+STEPS = ("window", "cell")
+
 # channels of the shifted state: Kalman mean / variance, semantic sum / count, scans seen,
 # driven over (1 where the robot's footprint has been)
 _ELEV, _VAR, _SEM_SUM, _SEM_CNT, _COUNT, _DRIVEN = range(6)
@@ -110,6 +116,9 @@ class TraversabilityMap:
         ring_radius, ring_height: the ``ring`` rule's distance from the base (m) and height
             gate around the base's ground height (m).
         w_geo: weight of the geometric layer in the fused layer.
+        step: the step statistic, ``window`` (max - min over the window: a robot centred on
+            the cell) or ``cell`` (the cell's height above the window's lowest cell: obstacles
+            are not widened by half a window; :data:`STEPS`, docs/deploy.md).
     """
 
     def __init__(self, *, size: float = 30.0, resolution: float = 0.1, device: str | torch.device = "cpu",
@@ -119,11 +128,14 @@ class TraversabilityMap:
                  c_step: float = 0.1, c_slope: float = 0.15, w_step: float = 0.5, w_slope: float = 0.5,
                  tau: float = 80.0, footprint_radius: float = 0.5, baseline: str = "driven",
                  driven_radius: float = 1.0, min_baseline_cells: int = 20, ring_radius: float = 6.0,
-                 ring_height: float = 0.3, w_geo: float = 0.5):
+                 ring_height: float = 0.3, w_geo: float = 0.5, step: str = "window"):
         if resolution <= 0 or size < 3 * resolution:
             raise ValueError(f"map: need resolution > 0 and size >= 3 cells, got size={size}, resolution={resolution}")
         if baseline not in BASELINES:
             raise ValueError(f"map.baseline must be one of {', '.join(BASELINES)}, got {baseline!r}")
+        if step not in STEPS:
+            raise ValueError(f"map.step must be one of {', '.join(STEPS)}, got {step!r}")
+        self.step = step
         if not 0.0 <= w_geo <= 1.0:
             raise ValueError(f"map.w_geo must be in [0, 1], got {w_geo}")
         self.resolution = float(resolution)
@@ -303,7 +315,8 @@ class TraversabilityMap:
         a = (cxz * cyy - cyz * cxy) / det
         b = (cyz * cxx - cxz * cxy) / det
         slope = torch.atan(torch.sqrt(a * a + b * b)).masked_fill_(~ok, float("nan"))
-        step = (zmax - zmin).masked_fill_(~ok, float("nan"))
+        step = (zmax - zmin) if self.step == "window" else (E - zmin)
+        step = step.masked_fill_(~ok, float("nan"))
         b_step, b_slope, source = self._baselines(step, slope, ok, E)
         self.b_step, self.b_slope, self.baseline_source = b_step, b_slope, source
         if source == "none":  # no baseline: unknown, not scored against 0
