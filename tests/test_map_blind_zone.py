@@ -144,3 +144,37 @@ def test_rellis_frame_geo_layer_separates_ground_and_obstacles(shared_dir: Path)
     # measured 85.3 / 98.5 / 0.967 (b_g = 0 gave 69.8 / 99.9 / 0.964): better, but short of the
     # issue's 90% of traversable points above 0.5 (docs/deploy.md says so)
     assert r["trav_above"] > 0.8 and r["obst_below"] >= 0.9 and r["auc"] >= 0.96
+
+
+def test_cell_step_keeps_the_box_an_obstacle_without_widening_it():
+    pts = blind_scan(box_beside)
+    L = {}
+    for rule in ("window", "cell"):
+        m = TraversabilityMap(size=20.0, resolution=RES, step=rule)
+        m.update_points(pts, pose(), lidar_height=1.0)
+        L[rule] = (m, m.layers())
+    for rule, (m, lay) in L.items():
+        assert at(m, lay, "geo_trav", 4.05, 1.55) < 0.2, rule  # the box, either way
+        assert at(m, lay, "geo_trav", 3.55, 1.55) < 0.2, rule  # its first cell
+    m, lay = L["window"]
+    assert at(m, lay, "geo_trav", 3.25, 1.55) < 0.2  # ground 0.25 m from it: the box's step (window)
+    m, lay = L["cell"]
+    assert at(m, lay, "geo_trav", 3.25, 1.55) > 0.5  # ... its own (cell)
+    assert (ground_cells(m, lay) >= 0.5).mean() > 0.95
+    with pytest.raises(ValueError, match="window, cell"):
+        TraversabilityMap(step="max")
+
+
+def test_rellis_grass_is_limited_by_the_obstacles_window(shared_dir: Path):
+    """docs/deploy.md "What limits grass": the step fails, and the points with an obstacle-class
+    cell in their window bound the share below the issue's 90%."""
+    from experiments.map_blind_zone_grass import diagnose
+
+    root = shared_dir / "data" / "rellis-3d-sample"
+    if not (root / "Rellis-3D").is_dir():
+        pytest.skip(f"RELLIS-3D sample not found at {root}")
+    d = diagnose(root, {})
+    T, low, ob, s = d["T"], d["low"], d["ob_win"], d["s"]
+    assert (d["t_step"][low] < 0.5).mean() > 0.95
+    assert (s[T & ~ob] > 0.5).mean() > 0.9 > (s[T & ob] > 0.5).mean() + 0.5
+    assert ((T & ~ob).sum() + (T & ob & (s > 0.5)).sum()) / T.sum() < 0.9
