@@ -5,7 +5,11 @@ name: ralcf
 camera_std: 0.5              # camera_label_std: exp(-((1 - s/max s)/std)^2)
 height_std: 0.1              # height_label_std (m)
 gradient_std: 0.05           # gradient_label_std (m)
-tau: 80                      # percentile of the footprint's step used as the gradient tolerance (our adaptation)
+# tau: the percentile of the footprint's step used as the gradient tolerance (our adaptation,
+# RALCF has none). Chosen on dev worlds by experiments/tune_labeler.py (world seed 100 of
+# off-road, urban, campus; docs/results.md "Knobs chosen on dev worlds"): 80 / 70 / 90 gave
+# mean label IoU 85.07 / 85.05 / 85.09: the knob barely matters; the procedure keeps the best.
+tau: 90
 num_prompts: ${oc.select:dataset.labeling.num_prompts,25}  # footprint anchor points (score 1) for the interpolation
 crf_iters: 10                # MAX_ITER
 crf_pos_w: 3.0               # POS_W

@@ -64,7 +64,7 @@ def ralcf_point_scores(
     h: float,
     height_std: float = 0.1,
     gradient_std: float = 0.05,
-    tau: float = 80.0,
+    tau: float = 90.0,
     cell: float = 0.2,
     neighbourhood: int = 1,
     max_range: float = 80.0,

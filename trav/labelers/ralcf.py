@@ -93,7 +93,7 @@ class RalcfLabeler(Labeler):
         camera_std: float = 0.5,
         height_std: float = 0.1,
         gradient_std: float = 0.05,
-        tau: float = 80.0,
+        tau: float = 90.0,
         num_prompts: int = 25,
         crf_iters: int = 10,
         crf_pos_w: float = 3.0,
