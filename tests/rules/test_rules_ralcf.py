@@ -180,4 +180,4 @@ def test_ralcf_defaults_are_its_conf_values():
     assert lab.step == {"cell": cfg["step_cell"], "neighbourhood": cfg["step_neighbourhood"],
                         "max_range": cfg["max_range"]}
     assert lab.num_prompts == fallback(cfg["num_prompts"]) == 25
-    assert (lab.camera_std, lab.height_std, lab.gradient_std, lab.tau) == (0.5, 0.1, 0.05, 80.0)
+    assert (lab.camera_std, lab.height_std, lab.gradient_std, lab.tau) == (0.5, 0.1, 0.05, 90.0)
