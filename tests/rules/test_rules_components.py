@@ -123,18 +123,18 @@ def test_similarity_threshold_is_the_footprints_percentile_times_the_margin():
     np.testing.assert_array_equal(m[0], [1, 1, 1, 1, 1, 1, 0, 0, 1])
 
 
-def test_similarity_mask_defaults_are_quantile_1_margin_0_9_min_cover_0_5():
+def test_similarity_mask_defaults_are_quantile_1_margin_0_6_min_cover_0_5():
     rng = np.random.default_rng(0)
     feats = torch.tensor(rng.normal(size=(4, 6, 8)), dtype=torch.float32)
     fp = np.zeros((24, 32), bool)
     fp[14:, 10:22] = True
     fp[12, 4] = True
     got = similarity_mask(feats, fp)
-    ref = similarity_mask(feats, fp, quantile=1.0, margin=0.9, min_cover=0.5)
+    ref = similarity_mask(feats, fp, quantile=1.0, margin=0.6, min_cover=0.5)
     for a, b in zip(got, ref, strict=True):
         np.testing.assert_array_equal(a, b)
     # each default matters on these features
-    for kw in ({"quantile": 2.0}, {"margin": 0.95}, {"min_cover": 0.9}):
+    for kw in ({"quantile": 2.0}, {"margin": 0.65}, {"min_cover": 0.9}):
         other = similarity_mask(feats, fp, **kw)
         assert not (np.array_equal(other[0], got[0]) and np.array_equal(other[1], got[1])), kw
     # a 0/1 footprint is a mask, not indices
