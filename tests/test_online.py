@@ -207,6 +207,24 @@ def test_a_frame_waits_for_its_look_ahead():
     assert ring.out_of_order == 1 and list(ring.pose_times)[-1] == 1.5
 
 
+def test_poses_ahead_of_the_frames_survive_an_empty_ring():
+    """The ROS node hands a frame over once its odometry has passed the frame's stamp: the
+    poses after the next frame may arrive before it. Labelling the last waiting frame must not
+    drop them (the next frame's look-ahead), nor the poses of a frame a pose already passed."""
+    ring = FrameRing(8, frame_poses=False)
+    T = np.eye(4)
+    frame = type("F", (), {"timestamp": 1.0, "sequence": "live", "pose": T})
+    first, second = frame(), frame()
+    second.timestamp = 1.5
+    ring.push(first)
+    for k in range(12):  # odometry to 2.1 s: past the next frame, which is not delivered yet
+        ring.push_pose(1.0 + 0.1 * k, T)
+    ring.remove(first)  # labelled: the ring is empty
+    ring.push(second)
+    assert ring.poses_after(1.5) == 6 and min(ring.pose_times) <= 1.5  # 1.6 .. 2.1 kept, and one before
+    assert ring.ready(second, 6, None) and not ring.ready(second, 7, None)
+
+
 @pytest.mark.parametrize("policy", ["fifo", "reservoir"])
 def test_replay_buffer_stays_within_its_bound(policy):
     buf = ReplayBuffer(5, policy, seed=0)

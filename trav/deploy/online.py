@@ -150,21 +150,24 @@ class OnlineLearner:
     # -- construction ------------------------------------------------------------------------
     @classmethod
     def from_checkpoint(cls, path: str | Path, labeler: Labeler, *, device: str | torch.device = "auto",
-                        threshold: float | None = None, **kw) -> OnlineLearner:
-        """A learner (and its predictor) from a checkpoint of ``stages=[train]`` or of
-        :meth:`save`; from the latter it continues: the step count and the optimiser's state
-        come back (the replay buffer and the ring do not: they refill from the stream)."""
+                        threshold: float | None = None, precision: str = "32",
+                        source: str = "adapt.checkpoint=PATH", **kw) -> OnlineLearner:
+        """A learner (and its predictor, at ``precision``) from a checkpoint of ``stages=[train]``
+        or of :meth:`save`; from the latter it continues: the step count and the optimiser's
+        state come back (the replay buffer and the ring do not: they refill from the stream).
+        ``source``: the setting that names the path, for the errors' hints."""
         from trav.deploy.checkpoint import load_network
 
-        net = load_network(path, source="adapt.checkpoint=PATH")
+        net = load_network(path, source=source)
         thr = threshold if threshold is not None else (net.threshold if net.threshold is not None else 0.5)
-        predictor = Predictor(net.model, net.image_size, threshold=thr, device=device)
+        predictor = Predictor(net.model, net.image_size, threshold=thr, device=device, precision=precision)
         ckpt = torch.load(str(path), map_location="cpu", weights_only=True)
         loss_cfg = (ckpt.get("hyper_parameters") or {}).get("loss_cfg")
         learner = cls(predictor, labeler, model_cfg=net.model_cfg, loss_cfg=kw.pop("loss_cfg", loss_cfg), **kw)
         rec = ckpt.get(ONLINE_KEY)
         if rec is not None:
             learner.step_count = learner.published_step = int(rec["step"])
+            predictor.model.weight_version = learner.step_count  # the version it continues from
             learner.stats.update({k: int(v) for k, v in (rec.get("stats") or {}).items()})
             states = ckpt.get("optimizer_states") or []
             if states:
@@ -316,6 +319,7 @@ class OnlineLearner:
             p.grad = None
             p.requires_grad_(False)
         new = new.to(self.predictor.device).eval()
+        new.weight_version = int(self.step_count)  # Prediction.weights: which hand-over made a prediction
         self.predictor.model = new  # one reference assignment: the old model stays whole for its users
         self.published_step = self.step_count
         self.stats["handovers"] += 1

@@ -24,12 +24,16 @@ class Prediction:
             the eval stage stored in the checkpoint, else 0.5).
         points_in_view: how many scan points project into the image (0 still gives a
             prediction: the LiDAR input is then empty).
+        weights: the version of the network that made it: the ``weight_version`` attribute
+            an :class:`~trav.deploy.online.OnlineLearner` hand-over puts on the model (the
+            learner's step count then), 0 for the network as loaded.
     """
 
     prob: np.ndarray
     point_prob: np.ndarray
     threshold: float = 0.5
     points_in_view: int = 0
+    weights: int = 0
 
     def __post_init__(self) -> None:
         if self.prob.ndim != 2:

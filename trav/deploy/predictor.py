@@ -146,6 +146,7 @@ class Predictor:
                 dropped (their ``point_prob`` is NaN).
             calib: the camera's :class:`Calib` at its own resolution.
         """
+        model = self.model  # read once: a hand-over meanwhile (OnlineLearner) is not seen half-way
         image, points = np.asarray(image), np.asarray(points)
         self.check(image, points, calib)
         scaled, buf = self._buffers(calib)
@@ -161,7 +162,7 @@ class Predictor:
         if self.uses_lidar:
             buf["lidar"][0].copy_(buf["host_lidar"], non_blocking=nb)
             lidar = buf["lidar"]
-        logits = self.forward(buf["image"], lidar)
+        logits = self.forward(buf["image"], lidar, model)
         buf["host_prob"].copy_(torch.sigmoid(logits[0, 0].float()))
         if nb:
             torch.cuda.current_stream(self.device).synchronize()
@@ -176,14 +177,14 @@ class Predictor:
             pix = np.rint(inp.projection.uv[vis]).astype(np.int64)  # valid: finite, in the image
             point_prob[kept[vis]] = prob_small[pix[:, 1], pix[:, 0]]
         return Prediction(prob=prob, point_prob=point_prob, threshold=self.threshold,
-                          points_in_view=int(len(vis)))
+                          points_in_view=int(len(vis)), weights=int(getattr(model, "weight_version", 0)))
 
-    def forward(self, image: torch.Tensor, lidar: torch.Tensor | None) -> torch.Tensor:
-        """The network alone on prepared inputs ((1, 3, H, W), (1, 5, H, W) or None) -> logits,
-        under the predictor's precision."""
+    def forward(self, image: torch.Tensor, lidar: torch.Tensor | None, model: nn.Module | None = None) -> torch.Tensor:
+        """The network (``model``, default :attr:`model`) alone on prepared inputs ((1, 3, H, W),
+        (1, 5, H, W) or None) -> logits, under the predictor's precision."""
         dtype = PRECISIONS[self.precision]
         with torch.autocast(self.device.type, dtype=dtype, enabled=dtype is not None):
-            return self.model(image, lidar)
+            return (self.model if model is None else model)(image, lidar)
 
     def predict_frame(self, frame: Frame) -> Prediction:
         """:meth:`__call__` on a :class:`Frame`."""

@@ -52,6 +52,7 @@ class FrameRing:
         self.evicted = 0  # frames pushed out of the ring before they were labelled
         self.out_of_order = 0
         self.latest = -np.inf  # s: the newest timestamp delivered (frame or pose)
+        self.last_frame_t = -np.inf  # s: the newest frame's timestamp delivered
 
     def __len__(self) -> int:
         return len(self.frames)
@@ -64,7 +65,7 @@ class FrameRing:
             self.frames.clear()
             self.pose_times.clear()
             self.poses.clear()
-            self.latest = -np.inf
+            self.latest = self.last_frame_t = -np.inf
         self.sequence = frame.sequence
         t = float(frame.timestamp)
         if self.frames and t <= float(self.frames[-1].timestamp):
@@ -74,6 +75,7 @@ class FrameRing:
             self.push_pose(t, frame.pose)
         self.frames.append(frame)
         self.latest = max(self.latest, t)
+        self.last_frame_t = t
         out = None
         if len(self.frames) > self.capacity:
             out = self.frames.popleft()
@@ -105,9 +107,12 @@ class FrameRing:
 
     def _prune_poses(self) -> None:
         """Drop the poses no ring frame needs (keep the last one at or before the oldest
-        frame: its pose is interpolated from it)."""
+        frame: its pose is interpolated from it). With no frame waiting, the poses after the
+        newest frame delivered stay: a stream whose odometry runs ahead of its frames (the
+        ROS node delivers a frame once the odometry has passed its stamp) still has them
+        for the next frame, which can only be later than that one."""
         if not self.frames:
-            keep_from = self.latest
+            keep_from = self.last_frame_t if np.isfinite(self.last_frame_t) else self.latest
         else:
             keep_from = float(self.frames[0].timestamp)
         while len(self.pose_times) > 1 and self.pose_times[1] <= keep_from:
