@@ -194,6 +194,13 @@ ros:                       # python -m trav.ros.node / trav.ros.play (docs/ros2.
   warn_every: 5.0                  # s: one warning per topic and problem at most this often (the rest are counted)
   publish_overlay: true            # ~/overlay (rgb8 image with the traversable pixels tinted)
   publish_points: true             # ~/points (the scan with a traversability field)
+  # adapt:=true: an OnlineLearner in the node (docs/ros2.md "Learning while driving"); its other
+  # knobs are the adapt: section's below (ROS parameters adapt_ring, adapt_steps_per_s, ...)
+  adapt: false                     # learn while driving: label the frames, train, hand the predictor new weights
+  adapt_labeler: ours              # conf/labeler/<name> (footprint: the cheap one; ours: the paper's, needs a segmenter + features)
+  adapt_overrides: ""              # Hydra overrides for the labeler and its backends, space-separated
+                                   # (e.g. "labeler.horizon_s=2 dataset.footprint.radius=0.4 segmenter=opencv")
+  adapt_save: ""                   # write the adapted checkpoint here on shutdown (empty: not saved)
   player:                          # python -m trav.ros.play: frame ids of what it publishes
     camera_frame: camera
     lidar_frame: lidar

@@ -19,9 +19,17 @@
 * ``stamp_age_ms_p50`` / ``_p90``: wall clock minus the camera stamp at publication (an
   end-to-end latency when the sensors stamp with the wall clock);
 * ``map_ms_p50`` / ``_p90``: one map update (``TraversabilityMap.update``), after the
-  traversability image is out.
+  traversability image is out;
+* with ``adapt:=true`` (:meth:`trav.ros.adapt.NodeLearner.values`): ``adapt_frames_fed``
+  (frames handed to the learner), ``adapt_frames_labelled``, ``adapt_frames_skipped`` (the
+  labeler's SkipFrame), ``adapt_frames_waiting`` (for their look-ahead),
+  ``adapt_evicted_unlabelled``, ``adapt_replay`` (the replay buffer's size), ``adapt_steps``
+  (gradient steps), ``adapt_weight_version`` (the step count of the weights the predictor
+  holds), ``adapt_handovers``, ``adapt_prediction_weights`` (the version the last published
+  traversability was computed with), ``adapt_loss_last``, ``adapt_label_lag_s`` (drive seconds
+  from a frame to its label, mean), ``adapt_failed`` (1: the learner died; prediction goes on).
 
-Level OK, WARN when anything was dropped, skipped or had no pose.
+Level OK, WARN when anything was dropped, skipped or had no pose (or the learner died).
 """
 
 from __future__ import annotations
@@ -87,7 +95,10 @@ def diagnostics_msg(node, stamp):
             "wait_ms_p50": s.pct(s.wait, 50), "wait_ms_p90": s.pct(s.wait, 90),
             "stamp_age_ms_p50": s.pct(s.age, 50), "stamp_age_ms_p90": s.pct(s.age, 90),
             "map_ms_p50": s.pct(s.map_s, 50), "map_ms_p90": s.pct(s.map_s, 90)}
-    bad = q.dropped + q.unpaired + s.skipped + s.no_pose
+    adapt = getattr(node, "adapt", None)
+    if adapt is not None:
+        vals.update(adapt.values())
+    bad = q.dropped + q.unpaired + s.skipped + s.no_pose + int(bool(adapt is not None and adapt.failed))
     st = DiagnosticStatus(level=DiagnosticStatus.WARN if bad else DiagnosticStatus.OK, name="trav",
                           message=f"{s.frames} frames, {q.dropped} dropped, {s.skipped} skipped, {s.no_pose} without pose",
                           hardware_id=node.get_fully_qualified_name(),

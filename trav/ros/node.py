@@ -20,6 +20,11 @@ publishes (all under the node's namespace, ``~/``):
 
 The map is only updated from a pose interpolated at the scan's stamp; a scan without one
 updates nothing (warned about, counted).
+
+``adapt:=true`` (:mod:`trav.ros.adapt`): each frame fused into the map also goes, with its
+pose and the odometry, to an :class:`~trav.deploy.online.OnlineLearner` that starts from the
+checkpoint, labels and trains on its own thread and hands this node's predictor new weights;
+on shutdown the adapted checkpoint is written to ``adapt_save``.
 """
 
 from __future__ import annotations
@@ -97,8 +102,15 @@ class TravNode(Node):
         from trav.deploy.predictor import Predictor
 
         thr = None if v["threshold"] < 0 else v["threshold"]
-        self.predictor = Predictor.from_checkpoint(v["checkpoint"], device=v["device"], precision=v["precision"],
-                                                   threshold=thr)
+        self.adapt = None
+        if v["adapt"]:  # the learner loads the checkpoint and owns the one predictor
+            from trav.ros.adapt import NodeLearner
+
+            self.adapt = NodeLearner(v, self.get_logger())
+            self.predictor = self.adapt.predictor
+        else:
+            self.predictor = Predictor.from_checkpoint(v["checkpoint"], device=v["device"], precision=v["precision"],
+                                                       threshold=thr)
         self.map = TraversabilityMap(**P.map_kwargs(v))
         if self.calib is not None:  # allocate the predictor's buffers now, not on the first frame
             W, H = self.calib.image_size
@@ -138,6 +150,13 @@ class TravNode(Node):
         self.get_logger().info(
             f"ready: {v['image_topic']} ({v['image_type']}) + {v['cloud_topic']} + {v['odom_topic']} -> "
             f"{self.get_fully_qualified_name()}/{{traversability,overlay,points,map,elevation,diagnostics}}")
+        if self.adapt is not None:
+            lr = self.adapt.learner
+            self.get_logger().info(
+                f"adapt: learning while driving from step {lr.step_count}, labeler {v['adapt_labeler']} "
+                f"(look-ahead {lr.n_future} poses" + (f" or {lr.horizon_s:g} s" if lr.horizon_s is not None else "")
+                + f"), {lr.steps_per_s:g} steps per s of drive, replay {lr.replay.capacity}; adapted checkpoint -> "
+                + (v["adapt_save"] or "not saved (adapt_save empty)"))
 
     # ---- callbacks: store only ------------------------------------------------------------------
     def _on_sensor(self, key: str, msg) -> None:
@@ -167,12 +186,19 @@ class TravNode(Node):
     # ---- the worker -----------------------------------------------------------------------------
     def start(self) -> None:
         self.running = True
+        if self.adapt is not None:
+            self.adapt.start()
         self.worker.start()
 
     def stop(self) -> None:
+        """Stop the worker (the learner goes on until :meth:`close_adapt`)."""
         self.running = False
         if self.worker.is_alive():
             self.worker.join(timeout=10.0)
+
+    def close_adapt(self) -> str | None:
+        """With adapt: stop the learner, save to ``adapt_save`` if set; the line to log."""
+        return None if self.adapt is None else self.adapt.close()
 
     def _work(self) -> None:
         """Newest pair -> traversability published at once; its map update runs next, unless a
@@ -226,6 +252,8 @@ class TravNode(Node):
             return self.warn(self.topics["image"], "size", f"{self.topics['image']}: image is {rgb.shape[1]}x"
                              f"{rgb.shape[0]} but the calibration says {list(calib.image_size)}; pair skipped")
         pred = self.predictor(rgb, pts, calib)
+        if self.adapt is not None:
+            self.adapt.last_weights = pred.weights
         hdr = img.msg.header
         self.pub["traversability"].publish(C.prob_image(pred.prob, hdr))
         self.stats.published(img.stamp, time.perf_counter() - t0, time.monotonic() - max(img.arrival, scan.arrival))
@@ -262,10 +290,14 @@ class TravNode(Node):
         self.stats.map_s.append(time.perf_counter() - t0)
         self.stats.map_updates += 1
         self._map_stamp, self._map_dirty = job["stamp"], True
+        if self.adapt is not None:  # after the map: the learner only queues it
+            self.adapt.feed(job["rgb"], job["points"], self.calib, pose, job["t"], self.odom)
         return True
 
     def _housekeeping(self) -> None:
         now, v = time.monotonic(), self.values
+        if self.adapt is not None:  # the look-ahead of the frames waiting in the learner
+            self.adapt.poses(self.odom, waiting_only=True)
         if getattr(self, "_map_dirty", False) and (self._wanted("map") or self._wanted("elevation")) and (v["map_rate"] <= 0 or now - getattr(self, "_map_t", 0.0) >= 1.0 / v["map_rate"]):
             self._publish_map()
             self._map_t, self._map_dirty = now, False
@@ -319,15 +351,22 @@ def main(argv: list[str] | None = None) -> int:
         pass
     finally:
         node.stop()
+        status = 0
+        try:
+            line = node.close_adapt()
+        except OSError as e:  # adapt_save not writable: the weights are lost, say so
+            line, status = f"trav: error: parameter adapt_save: {one_line(str(e))}", 1
         s = node.stats
         q = node.pairs
         print(f"trav.ros.node: shut down after {s.frames} frames ({q.dropped} dropped, "
               f"{q.unpaired} unpaired ({q.unpaired_by['image']} images, {q.unpaired_by['scan']} scans), "
               f"{s.skipped} skipped, {s.map_updates} map updates; received {q.received['image']} images, "
               f"{q.received['scan']} scans)", file=sys.stderr)
+        if line:
+            print(line if line.startswith("trav: error") else f"trav.ros.node: {line}", file=sys.stderr)
         node.destroy_node()
         rclpy.try_shutdown()
-    return 0
+    return status
 
 
 if __name__ == "__main__":

@@ -176,6 +176,13 @@ class OdomBuffer:
                 del self.times[:cut], self.poses[:cut]
             self.cond.notify_all()
 
+    def after(self, t: float) -> tuple[int, list[float], list[np.ndarray]]:
+        """``(restarts, stamps, poses)``: the poses kept with a stamp later than ``t``, in
+        order, and the restart count they belong to (the node hands them to its learner)."""
+        with self.cond:
+            j = bisect.bisect_right(self.times, t)
+            return self.restarts, self.times[j:], self.poses[j:]
+
     def pose_at(self, t: float) -> tuple[np.ndarray | None, str]:
         """``(pose, "ok")`` at time ``t``; ``(None, "later")`` when ``t`` is past the newest
         pose or there is none yet (odometry may still arrive); ``(None, "earlier")`` when ``t``

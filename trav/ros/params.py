@@ -47,19 +47,44 @@ PARAMS: dict[str, str] = {
     "warn_every": "s between two warnings of one topic and problem",
     "publish_overlay": "publish ~/overlay (rgb8)",
     "publish_points": "publish ~/points (PointCloud2 with a traversability field)",
+    "adapt": "learn while driving: label the processed frames, train the network off the worker thread, "
+             "hand the predictor new weights (docs/ros2.md)",
+    "adapt_labeler": "with adapt: the labeler, conf/labeler/<name> (footprint | ours | ...)",
+    "adapt_overrides": "with adapt: space-separated Hydra overrides for the labeler and its backends "
+                       "(labeler.horizon_s=2 dataset.footprint.radius=0.4 segmenter=opencv ...)",
+    "adapt_save": "with adapt: write the adapted checkpoint here on shutdown; empty: not saved",
 }
+
+#: the OnlineLearner arguments the node takes from conf/config.yaml ``adapt:`` as ``adapt_<key>``
+#: (ROS parameters cannot be null: ``labels_per_s`` 0, ``horizon_s`` < 0, ``n_future`` 0 mean "unset")
+LEARNER: dict[str, str] = {
+    "ring": "frames kept waiting for their look-ahead (must span the labeler's horizon)",
+    "replay": "labelled frames kept for training",
+    "policy": "replay eviction: fifo | reservoir",
+    "batch_size": "replay items per gradient step",
+    "lr": "AdamW learning rate (constant)",
+    "weight_decay": "AdamW weight decay",
+    "steps_per_s": "gradient steps per second of drive (the compute budget)",
+    "labels_per_s": "labels per second of drive; 0: every frame once its look-ahead arrived",
+    "max_backlog_s": "s of drive: budget left unspent longer is dropped (a slow machine lags, work does not pile up)",
+    "publish_every": "gradient steps between two weight hand-overs to the predictor",
+    "horizon_s": "s: look-ahead a frame waits for; < 0: the labeler's",
+    "n_future": "poses of look-ahead; 0: the labeler's footprint n_future",
+}
+UNSET = {"labels_per_s": 0.0, "horizon_s": -1.0, "n_future": 0}
 
 
 @lru_cache(maxsize=1)
 def _conf() -> dict:
-    """``threads`` and the ``predict``, ``map.grid`` and ``ros`` sections of ``conf/config.yaml``, resolved
+    """``threads`` and the ``predict``, ``map.grid``, ``ros``, ``adapt`` and ``train`` sections of ``conf/config.yaml``, resolved
     (the grid's ``${oc.select:dataset...}`` fall back to the defaults written next to them)."""
     from omegaconf import OmegaConf
 
     if not CONF.is_file():
         raise ConfigError(f"{CONF}: trav's config not found; install trav from a clone with 'pip install -e .[ros]'")
     cfg = OmegaConf.load(CONF)
-    out = {k: OmegaConf.to_container(OmegaConf.select(cfg, k), resolve=True) for k in ("predict", "map", "ros")}
+    out = {k: OmegaConf.to_container(OmegaConf.select(cfg, k), resolve=True)
+           for k in ("predict", "map", "ros", "adapt", "train")}
     return {**out, "threads": cfg.threads}
 
 
@@ -77,13 +102,66 @@ def defaults() -> dict:
            "threshold": -1.0 if p["threshold"] is None else float(p["threshold"])}
     out.update({k: v for k, v in r.items() if k != "player"})
     out.update({f"map.{k}": v for k, v in grid_defaults().items()})
+    a = c["adapt"]
+    out.update({f"adapt_{k}": UNSET[k] if a[k] is None else a[k] for k in LEARNER})
     return out
 
 
 def descriptions() -> dict[str, str]:
     d = dict(PARAMS)
     d.update({f"map.{k}": f"TraversabilityMap {k} (conf/config.yaml map.grid.{k})" for k in grid_defaults()})
+    d.update({f"adapt_{k}": f"with adapt: {text} (conf/config.yaml adapt.{k})" for k, text in LEARNER.items()})
     return d
+
+
+def learner_kwargs(values: dict) -> dict:
+    """OnlineLearner's keyword arguments from the ``adapt_*`` parameters (the unset values
+    back to ``None``) and ``train.sparse_dilation``; odometry makes the trajectory."""
+    kw = {k: values[f"adapt_{k}"] for k in LEARNER}
+    if kw["labels_per_s"] <= 0:
+        kw["labels_per_s"] = None
+    if kw["horizon_s"] < 0:
+        kw["horizon_s"] = None
+    if kw["n_future"] <= 0:
+        kw["n_future"] = None
+    if kw["policy"] not in ("fifo", "reservoir"):
+        raise ConfigError(f"parameter adapt_policy: {kw['policy']!r} is neither fifo nor reservoir")
+    for k in ("ring", "replay", "batch_size", "publish_every"):
+        if kw[k] < 1:
+            raise ConfigError(f"parameter adapt_{k}: {kw[k]} must be >= 1")
+    return {**kw, "frame_poses": False, "sparse_dilation": int(_conf()["train"]["sparse_dilation"])}
+
+
+def build_labeler(values: dict):
+    """The labeler ``adapt_labeler`` with ``adapt_overrides``, composed from ``conf/`` as a run
+    composes it (its segmenter, features and the robot's ``dataset.footprint``), so the
+    node's labels are the ``label`` stage's. Raises :class:`ConfigError` (one line)."""
+    import shlex
+
+    from hydra import compose, initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
+    from hydra.errors import HydraException
+
+    from trav.stages.context import RunContext
+    from trav.stages.label import build_labeler as build
+
+    name = values["adapt_labeler"]
+    options = sorted(p.stem for p in (CONF.parent / "labeler").glob("*.yaml"))
+    if name not in options:
+        raise ConfigError(f"parameter adapt_labeler: {name!r} is no labeler; available: {', '.join(options)} (conf/labeler/)")
+    try:
+        overrides = shlex.split(values["adapt_overrides"])
+    except ValueError as e:
+        raise ConfigError(f"parameter adapt_overrides: {e}") from None
+    GlobalHydra.instance().clear()
+    try:
+        with initialize_config_dir(config_dir=str(CONF.parent), version_base="1.3"):
+            cfg = compose(config_name="config", overrides=[f"labeler={name}", *overrides])
+    except HydraException as e:
+        raise ConfigError(f"parameter adapt_overrides: {' '.join(str(e).split())}") from None
+    finally:
+        GlobalHydra.instance().clear()
+    return build(RunContext(cfg=cfg, out_dir=Path(".")))
 
 
 def coerce(name: str, value, default):
