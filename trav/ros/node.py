@@ -354,7 +354,7 @@ def main(argv: list[str] | None = None) -> int:
         status = 0
         try:
             line = node.close_adapt()
-        except OSError as e:  # adapt_save not writable: the weights are lost, say so
+        except (OSError, RuntimeError) as e:  # adapt_save not writable (torch.save: RuntimeError): say so
             line, status = f"trav: error: parameter adapt_save: {one_line(str(e))}", 1
         s = node.stats
         q = node.pairs
