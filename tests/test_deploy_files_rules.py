@@ -105,3 +105,14 @@ def test_the_ego_mask_error_lists_at_most_five_bad_values(tmp_path):
     with pytest.raises(DataError, match=r"\[1, 2, 3, 4, 5\]; save it without anti-aliasing") as e:
         read_ego_mask(tmp_path / "ego_mask.png", (8, 4))
     assert "6" not in str(e.value).split("[1, 2, 3, 4, 5]")[1].split(";")[0]
+
+
+def test_checkpoint_threshold_names_the_setting_that_gave_the_path(tmp_path):
+    from trav.deploy.checkpoint import CheckpointNotFoundError, checkpoint_threshold
+
+    with pytest.raises(CheckpointNotFoundError, match=r"missing\.ckpt: checkpoint not found .*; pass map\.checkpoint=PATH$"):
+        checkpoint_threshold(tmp_path / "missing.ckpt", source="map.checkpoint=PATH")
+    with pytest.raises(CheckpointNotFoundError, match=r"pass predict\.checkpoint=PATH$"):
+        checkpoint_threshold(tmp_path / "missing.ckpt")  # the default setting
+    with pytest.raises(CheckpointNotFoundError, match=r"is a folder, not a checkpoint file; .* as --ckpt$"):
+        checkpoint_threshold(tmp_path, source="--ckpt")
