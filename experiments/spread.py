@@ -54,10 +54,23 @@ def flatten(d, prefix: str = "") -> dict[str, object]:
     return {prefix[:-1]: d}
 
 
+#: config sections read only by a stage of that name (or, ``ros``, only by the live node):
+#: a run that did not run the stage is not another variant for a difference there (a sweep
+#: that spans a trav update which added map or node settings stays one row per method)
+STAGE_SECTIONS = ("map", "predict", "adapt", "inspect", "export", "ros")
+
+
+def _ignored(cfg: dict) -> tuple[str, ...]:
+    """Key prefixes that cannot change this run's metrics (:data:`IGNORED_PREFIXES`, and the
+    sections of :data:`STAGE_SECTIONS` whose stage the run did not run)."""
+    stages = {str(s) for s in (cfg.get("stages") or [])}
+    return IGNORED_PREFIXES + tuple(f"{sec}." for sec in STAGE_SECTIONS if sec not in stages)
+
+
 def _variant_key(cfg: dict) -> tuple:
-    flat = flatten(cfg)
+    flat, ignored = flatten(cfg), _ignored(cfg)
     return tuple(sorted((k, repr(v)) for k, v in flat.items()
-                        if k not in SEED_KEYS and not k.startswith(IGNORED_PREFIXES)))
+                        if k not in SEED_KEYS and not k.startswith(ignored)))
 
 
 def mean_std(values: list[float | None]) -> tuple[float | None, float | None]:
@@ -90,8 +103,9 @@ def group_rows(dataset: str, name: str, runs: list[dict], keys: list[str], strip
         variants.setdefault(_variant_key(u[0]["config"]), []).append(u)
     out = []
     reps = [flatten(v[0][0]["config"]) for v in variants.values()]
+    ignored = tuple(set().union(*(_ignored(v[0][0]["config"]) for v in variants.values()))) if variants else ()
     diff = sorted(k for k in set().union(*reps) if len({repr(f.get(k)) for f in reps}) > 1
-                  and k not in SEED_KEYS and not k.startswith(IGNORED_PREFIXES)) if len(reps) > 1 else []
+                  and k not in SEED_KEYS and not k.startswith(ignored)) if len(reps) > 1 else []
     for members, flat in zip(variants.values(), reps, strict=True):
         mean, std = {}, {}
         for k in keys:

@@ -125,3 +125,26 @@ def test_hard_world_is_named_with_its_kind():
     from experiments.tables import dataset_name
 
     assert dataset_name({"dataset": {"name": "synthetic_hard", "kind": "urban"}}) == "synthetic_hard (urban)"
+
+
+def test_settings_of_a_stage_the_run_did_not_run_do_not_split_a_row():
+    from experiments.spread import group_rows
+
+    def run(seed, iou, **extra):
+        cfg = {"seed": seed, "stages": ["label"], "labeler": {"name": "ours"}, **extra}
+        return {"dir": f"r{seed}", "config": cfg, "metrics": {"label/iou": iou}}
+    # a sweep that spanned a trav update: the later runs' config has map and node settings
+    runs = [run(0, 0.8), run(1, 0.82, map={"grid": {"step": "window"}}, ros={"adapt": False}),
+            run(2, 0.84, map={"grid": {"step": "window"}}, ros={"adapt": False})]
+    rows = group_rows("synthetic (offroad)", "ours", runs, ["label/iou"], "label/")
+    assert [(r.name, r.n) for r in rows] == [("ours", 3)]
+    assert abs(rows[0].mean["iou"] - 0.82) < 1e-12
+    # ... but a run that did run the map stage is another variant for a map setting
+    runs = [run(0, 0.8, stages=["label", "map"], map={"grid": {"step": "cell"}}),
+            run(1, 0.82, stages=["label", "map"], map={"grid": {"step": "window"}})]
+    names = sorted(r.name for r in group_rows("d", "ours", runs, ["label/iou"], "label/"))
+    assert names == ["ours (map.grid.step=cell)", "ours (map.grid.step=window)"]
+    # a labeler setting always splits
+    runs = [run(0, 0.8, labeler={"name": "ours", "sim_margin": 0.6}),
+            run(1, 0.7, labeler={"name": "ours", "sim_margin": 0.9})]
+    assert len(group_rows("d", "ours", runs, ["label/iou"], "label/")) == 2
