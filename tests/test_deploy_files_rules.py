@@ -116,3 +116,17 @@ def test_checkpoint_threshold_names_the_setting_that_gave_the_path(tmp_path):
         checkpoint_threshold(tmp_path / "missing.ckpt")  # the default setting
     with pytest.raises(CheckpointNotFoundError, match=r"is a folder, not a checkpoint file; .* as --ckpt$"):
         checkpoint_threshold(tmp_path, source="--ckpt")
+
+
+def test_the_eval_record_is_the_threshold_f1_and_split_exactly(old_checkpoint, tmp_path):
+    from trav.deploy.checkpoint import EVAL_KEY, checkpoint_threshold, store_eval_threshold
+
+    _, src = old_checkpoint
+    path = tmp_path / "last.ckpt"
+    path.write_bytes(src.read_bytes())
+    assert store_eval_threshold(path, np.float32(0.375), f1=0.9, split="val") == path
+    rec = torch.load(str(path), weights_only=True)[EVAL_KEY]
+    assert rec == {"threshold": 0.375, "f1": 0.9, "split": "val"}
+    assert type(rec["threshold"]) is float and type(rec["split"]) is str
+    assert checkpoint_threshold(path) == 0.375
+    assert not any(p.name.endswith(".tmp") for p in tmp_path.iterdir())
