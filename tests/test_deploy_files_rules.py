@@ -130,3 +130,31 @@ def test_the_eval_record_is_the_threshold_f1_and_split_exactly(old_checkpoint, t
     assert type(rec["threshold"]) is float and type(rec["split"]) is str
     assert checkpoint_threshold(path) == 0.375
     assert not any(p.name.endswith(".tmp") for p in tmp_path.iterdir())
+
+
+class _NotAllowlisted:
+    """An object ``torch.load(weights_only=True)`` refuses to unpickle."""
+
+
+def test_an_eval_record_that_cannot_go_into_the_file_goes_beside_it(old_checkpoint, tmp_path, caplog):
+    import json
+    import logging
+
+    from trav.deploy.checkpoint import store_eval_threshold, stored_threshold
+
+    _, src = old_checkpoint
+    ck = torch.load(str(src), weights_only=True)
+    ck["extra"] = _NotAllowlisted()  # e.g. a callback's state: weights_only will not rewrite it
+    path = tmp_path / "odd.ckpt"
+    torch.save(ck, str(path))
+    before = path.read_bytes()
+    with caplog.at_level(logging.WARNING, logger="trav.deploy"):
+        side = store_eval_threshold(path, 0.625, f1=0.8, split="test")
+    assert side == tmp_path / "odd.ckpt.eval.json"
+    assert json.loads(side.read_text()) == {"threshold": 0.625, "f1": 0.8, "split": "test"}
+    assert path.read_bytes() == before  # the checkpoint itself is untouched
+    assert not (tmp_path / ".odd.ckpt.tmp").exists()
+    msg = [r.getMessage() for r in caplog.records if r.name == "trav.deploy"]
+    assert len(msg) == 1 and msg[0].startswith(f"{path}: cannot rewrite (") and msg[0].endswith(f"threshold written to {side}")
+    assert "UnpicklingError" in msg[0] or "weights_only" in msg[0] or "Unsupported" in msg[0], msg[0]
+    assert stored_threshold({}, path) == 0.625  # read back from the sidecar
