@@ -224,14 +224,39 @@ def figure(image: np.ndarray, att: np.ndarray, path: Path, title: str, steps: tu
     save_figure(fig, path)
 
 
+def relabel_spread(cfg, out: Path, frames: int, split: str):
+    """Rebuild a run's labeler from its config ``cfg`` (``out``: the context's output dir) and
+    relabel up to ``frames`` frames spread over ``split``, in memory (no store is read or
+    written). Returns ``(class names {id: name}, iterator of (n, frame, LabelResult))``: ``n``
+    the frame's place among the picks; frames without GT and skipped frames are left out."""
+    from trav.labelers.base import SkipFrame
+    from trav.stages.context import RunContext
+    from trav.stages.label import build_labeler
+
+    ctx = RunContext(cfg, out)
+    labeler = build_labeler(ctx)
+    seqs = ctx.dataset.sequences(split)
+    index = [(k, i) for k, s in enumerate(seqs) for i in range(len(s))]
+    picks = [index[j] for j in np.linspace(0, len(index) - 1, min(frames, len(index))).round().astype(int)]
+    names = {int(k): str(v) for k, v in (seqs[0].meta.get("class_names") or {}).items()}
+
+    def labelled():
+        for n, (k, i) in enumerate(picks):
+            frame = seqs[k][i]
+            if frame.gt is None:
+                continue
+            try:
+                yield n, frame, labeler.label(seqs[k], frame)
+            except SkipFrame as e:
+                log.info("%s skipped: %s", frame.key, e)
+
+    return names, labelled()
+
+
 def attribute_run(run_dir: Path, frames: int = 12, split: str = "train") -> Path:
     """Relabel ``frames`` frames of ``run_dir``'s config and write its attribution; returns
     the markdown file."""
     from omegaconf import OmegaConf
-
-    from trav.labelers.base import SkipFrame
-    from trav.stages.context import RunContext
-    from trav.stages.label import build_labeler
 
     cfg = OmegaConf.load(run_dir / "config.yaml")
     name = str(cfg.labeler.name)
@@ -241,22 +266,9 @@ def attribute_run(run_dir: Path, frames: int = 12, split: str = "train") -> Path
     steps = LABELER_STEPS[name]
     out = run_dir / "attribution"
     out.mkdir(exist_ok=True)
-    ctx = RunContext(cfg, out)
-    labeler = build_labeler(ctx)
-    seqs = ctx.dataset.sequences(split)
-    index = [(k, i) for k, s in enumerate(seqs) for i in range(len(s))]
-    picks = [index[j] for j in np.linspace(0, len(index) - 1, min(frames, len(index))).round().astype(int)]
-    names = {int(k): str(v) for k, v in (seqs[0].meta.get("class_names") or {}).items()}
+    names, labelled = relabel_spread(cfg, out, frames, split)
     records = []
-    for n, (k, i) in enumerate(picks):
-        frame = seqs[k][i]
-        if frame.gt is None:
-            continue
-        try:
-            res = labeler.label(seqs[k], frame)
-        except SkipFrame as e:
-            log.info("%s skipped: %s", frame.key, e)
-            continue
+    for n, frame, res in labelled:
         classes = frame.pixel_classes if frame.pixel_classes is not None else frame.gt.astype(np.int32)
         att = attribute_label(name, frame.gt, res.dense, res.debug, frame.pixel_classes)
         records.append((classes, frame.gt, att))

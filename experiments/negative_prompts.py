@@ -27,28 +27,16 @@ def analyse(run_dir: Path, frames: int = 6, split: str = "train") -> dict:
     import cv2
     from omegaconf import OmegaConf
 
+    from experiments.label_attribution import relabel_spread
     from trav.geometry.projection import pixel_lookup
-    from trav.labelers.base import SkipFrame
-    from trav.stages.context import RunContext
-    from trav.stages.label import build_labeler
 
     cfg = OmegaConf.load(run_dir / "config.yaml")
     if str(cfg.labeler.name) != "ours":
         raise SystemExit(f"{run_dir}: labeler={cfg.labeler.name}: only ours has negative prompts")
-    ctx = RunContext(cfg, run_dir / "negative_prompts")
-    labeler = build_labeler(ctx)
-    seqs = ctx.dataset.sequences(split)
-    names = {int(k): str(v) for k, v in (seqs[0].meta.get("class_names") or {}).items()}
-    index = [(k, i) for k, s in enumerate(seqs) for i in range(len(s))]
-    picks = [index[j] for j in np.linspace(0, len(index) - 1, min(frames, len(index))).round().astype(int)]
+    names, labelled = relabel_spread(cfg, run_dir / "negative_prompts", frames, split)
     out = {"per_frame": [], "pixel_class": collections.Counter(), "gt": collections.Counter(), "dist_px": []}
-    for k, i in picks:
-        frame = seqs[k][i]
-        if frame.gt is None or frame.pixel_classes is None:
-            continue
-        try:
-            res = labeler.label(seqs[k], frame)
-        except SkipFrame:
+    for _, frame, res in labelled:
+        if frame.pixel_classes is None:
             continue
         neg = np.asarray(res.debug["neg_prompts"], np.float32).reshape(-1, 2)
         out["per_frame"].append(len(neg))
