@@ -69,13 +69,20 @@ def auc(pos: np.ndarray, neg: np.ndarray) -> float:
     return float((r[:n1].sum() - n1 * (n1 + 1) / 2) / (n1 * n0)) if n1 and n0 else float("nan")
 
 
-def point_scores(m, layer: np.ndarray, pts_world: np.ndarray) -> np.ndarray:
-    """(N,) value of ``layer`` in the cell of each world point (NaN outside the grid)."""
+def point_cells(m, pts_world: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(row i, column j, inside)`` (N,) of each world point's cell in map ``m``'s grid
+    (``i``, ``j`` are 0 where ``inside`` is False)."""
     j = np.floor((pts_world[:, 0] - m.origin[0]) / m.resolution)
     i = np.floor((pts_world[:, 1] - m.origin[1]) / m.resolution)
     ok = np.isfinite(pts_world[:, :2]).all(1) & (i >= 0) & (i < m.n) & (j >= 0) & (j < m.n)
+    return np.where(ok, i, 0).astype(int), np.where(ok, j, 0).astype(int), ok
+
+
+def point_scores(m, layer: np.ndarray, pts_world: np.ndarray) -> np.ndarray:
+    """(N,) value of ``layer`` in the cell of each world point (NaN outside the grid)."""
+    i, j, ok = point_cells(m, pts_world)
     s = np.full(len(pts_world), np.nan)
-    s[ok] = layer[i[ok].astype(int), j[ok].astype(int)]
+    s[ok] = layer[i[ok], j[ok]]
     return s
 
 

@@ -24,16 +24,15 @@ from pathlib import Path
 
 import numpy as np
 
-from experiments.map_blind_zone import OBSTACLE_CLASSES, REPO, grid_overrides, point_scores
+from experiments.map_blind_zone import (
+    OBSTACLE_CLASSES,
+    REPO,
+    grid_overrides,
+    point_cells,
+    point_scores,
+)
 
 RANGES = ((0, 6), (6, 8), (8, 10), (10, 12), (12, 14), (14, 40))
-
-
-def _cells(m, pts: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    j = np.floor((pts[:, 0] - m.origin[0]) / m.resolution)
-    i = np.floor((pts[:, 1] - m.origin[1]) / m.resolution)
-    ok = np.isfinite(pts[:, :2]).all(1) & (i >= 0) & (i < m.n) & (j >= 0) & (j < m.n)
-    return np.where(ok, i, 0).astype(int), np.where(ok, j, 0).astype(int), ok
 
 
 def _detrended_step(E: np.ndarray, i: int, j: int, p: int) -> float:
@@ -73,7 +72,7 @@ def diagnose(root: Path, grid: dict) -> dict:
     t_slope = point_scores(m, maps["slope"].layers()["geo_trav"], pts)
     gt = ds.class_map(f.point_classes.astype(np.int64))
     cls = f.point_classes
-    i, j, inb = _cells(m, pts)
+    i, j, inb = point_cells(m, pts)
     n, k = m.n, m.k
     # the map's own point filter (mapping.update_points): past min_range, below the height ramp
     base = np.linalg.inv(np.asarray(f.calib.T_base_lidar, dtype=np.float64))[:3, 3]
