@@ -41,11 +41,9 @@ OBSTACLE_CLASSES = ("tree", "bush", "pole", "vehicle", "object", "building", "lo
 
 
 def compose(overrides: list[str]):
-    from hydra import compose as _compose
-    from hydra import initialize_config_dir
+    from trav.run import compose_config
 
-    with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
-        return _compose(config_name="config", overrides=overrides)
+    return compose_config(overrides)
 
 
 def grid_overrides(overrides: list[str]) -> dict:

@@ -72,18 +72,13 @@ def tune(overrides: list[str], grid: list[tuple[str, list[str]]], seeds: list[in
     ``kinds``: world kinds (``dataset.kind``) to tune over, each with every seed; ``None``: the
     overrides' (or the default) kind. ``run_fn(cfg, out_dir) -> metrics`` defaults to
     :func:`trav.run.run`."""
-    from hydra import compose, initialize_config_dir
-    from hydra.core.global_hydra import GlobalHydra
-
-    from trav.run import CONF_DIR
+    from trav.run import compose_config
 
     if run_fn is None:
         from trav.run import run as run_fn
 
     def cfg_for(extra: list[str]):
-        GlobalHydra.instance().clear()
-        with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-            return compose(config_name="config", overrides=[*overrides, "stages=[label]", *extra])
+        return compose_config([*overrides, "stages=[label]", *extra])
 
     check_dev_worlds(cfg_for([]), seeds)
     worlds = [(k, s) for k in (kinds or [None]) for s in seeds]

@@ -178,17 +178,27 @@ def main(cfg: DictConfig) -> float | None:
     return None
 
 
-def _closest_config_key(full_key: str, argv: list[str]) -> str:
-    """`` (did you mean X?)`` for an unknown ``full_key``, from the config composed without it."""
+def compose_config(overrides: list[str] = ()) -> DictConfig:
+    """The config ``python -m trav.run OVERRIDES`` runs with (Hydra's compose API on ``conf/``),
+    unresolved; Hydra's global state is cleared before and after, so it can be called from
+    anywhere (a test, a script, a node, an error handler inside a Hydra app)."""
     from hydra import compose, initialize_config_dir
     from hydra.core.global_hydra import GlobalHydra
 
+    GlobalHydra.instance().clear()
+    try:
+        with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+            return compose(config_name="config", overrides=list(overrides))
+    finally:
+        GlobalHydra.instance().clear()
+
+
+def _closest_config_key(full_key: str, argv: list[str]) -> str:
+    """`` (did you mean X?)`` for an unknown ``full_key``, from the config composed without it."""
     rest = [a for a in argv if not a.startswith("-") and "=" in a
             and a.lstrip("+~").split("=", 1)[0] != full_key and not a.startswith("hydra")]
     try:
-        GlobalHydra.instance().clear()
-        with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-            cfg = compose(config_name="config", overrides=rest)
+        cfg = compose_config(rest)
     except Exception:  # the other overrides fail too: no suggestion
         return ""
     keys = _flat_keys(OmegaConf.to_container(cfg, resolve=False))
@@ -237,14 +247,7 @@ def _check_config_print(argv: list[str]) -> None:
     overrides = [a for a in argv if not a.startswith("-") and "=" in a and not a.lstrip("+~").startswith("hydra")]
     if not any(o.startswith("+") and not o.startswith("++") for o in overrides):
         return
-    from hydra import compose, initialize_config_dir
-    from hydra.core.global_hydra import GlobalHydra
-
-    GlobalHydra.instance().clear()
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-        cfg = compose(config_name="config", overrides=overrides)
-    GlobalHydra.instance().clear()
-    check_added_keys(cfg, overrides)
+    check_added_keys(compose_config(overrides), overrides)
 
 
 def cli(argv: list[str] | None = None) -> None:

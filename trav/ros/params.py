@@ -138,10 +138,9 @@ def build_labeler(values: dict):
     node's labels are the ``label`` stage's. Raises :class:`ConfigError` (one line)."""
     import shlex
 
-    from hydra import compose, initialize_config_dir
-    from hydra.core.global_hydra import GlobalHydra
     from hydra.errors import HydraException
 
+    from trav.run import compose_config
     from trav.stages.context import RunContext
     from trav.stages.label import build_labeler as build
 
@@ -153,14 +152,10 @@ def build_labeler(values: dict):
         overrides = shlex.split(values["adapt_overrides"])
     except ValueError as e:
         raise ConfigError(f"parameter adapt_overrides: {e}") from None
-    GlobalHydra.instance().clear()
     try:
-        with initialize_config_dir(config_dir=str(CONF.parent), version_base="1.3"):
-            cfg = compose(config_name="config", overrides=[f"labeler={name}", *overrides])
+        cfg = compose_config([f"labeler={name}", *overrides])
     except HydraException as e:
         raise ConfigError(f"parameter adapt_overrides: {' '.join(str(e).split())}") from None
-    finally:
-        GlobalHydra.instance().clear()
     return build(RunContext(cfg=cfg, out_dir=Path(".")))
 
 
