@@ -40,8 +40,10 @@ def _sync(device: str) -> None:
 
 def moving_map(device: str = "cpu", lidar_height: float = 1.0, step: float = 0.15):
     """A default-grid :class:`TraversabilityMap` and ``update(points, prob)``: one per-scan update
-    (all layers) with the robot ``step`` m further along x each call (the grid shifts most
-    scans, as at 1.5 m/s and 10 Hz). For ``bench/deploy.py``'s "map update" rows."""
+    with every layer read back (so the geometric layer, computed when read, is computed every
+    scan: a map published after every scan, the most it can cost), the robot ``step`` m further
+    along x each call (the grid shifts most scans, as at 1.5 m/s and 10 Hz). For
+    ``bench/deploy.py``'s "map update" rows."""
     m = TraversabilityMap(**DEFAULT_GRID, device=device)
     T = np.eye(4)
     T[2, 3] = lidar_height
@@ -49,45 +51,53 @@ def moving_map(device: str = "cpu", lidar_height: float = 1.0, step: float = 0.1
     def update(points, prob=None) -> None:
         T[0, 3] += step
         m.update_points(points, T, prob, lidar_height=lidar_height)
+        m.tensors()
 
     return m, update
 
 
 def bench_map_update(repeats: int = 30, device: str = "cpu", rows: int = 64, cols: int = 2048,
                      warmup: int = 3) -> list[dict]:
-    """Time ``update_points`` (the whole per-scan update incl. the geometric layer) and its
-    parts. Returns rows ``{"what", "median_ms", "p90_ms", "device", "points"}``."""
+    """Time ``update_points`` (fusing one scan), the geometric layer (computed at the first read
+    after an update), ``layers()`` and the sum of the three (a map read after every scan).
+    Returns rows ``{"what", "median_ms", "p90_ms", "device", "points"}``."""
     torch.set_num_threads(1)
     rng = np.random.default_rng(0)
     pts = ouster_scan(rows, cols)
     pts = np.concatenate([pts, rng.uniform(0, 1, (len(pts), 1))], 1).astype(np.float32)
     pts[rng.random(len(pts)) < 0.01] = np.nan
     prob = rng.uniform(0, 1, len(pts)).astype(np.float32)
-    m, update = moving_map(device)
-    full, geo, layers = [], [], []
+    m = TraversabilityMap(**DEFAULT_GRID, device=device)
+    T = np.eye(4)
+    T[2, 3] = 1.0
+    fuse, geo, layers, full = [], [], [], []
     for k in range(warmup + repeats):
+        T[0, 3] += 0.15
         _sync(device)
         t0 = time.perf_counter()
-        update(pts, prob)
+        m.update_points(pts, T, prob, lidar_height=1.0)
         _sync(device)
         t1 = time.perf_counter()
-        m._update_geometric()
+        m.b_step  # noqa: B018 -- the first read computes the geometric layer
         _sync(device)
         t2 = time.perf_counter()
         m.layers()
         t3 = time.perf_counter()
         if k >= warmup:
-            full.append(t1 - t0)
+            fuse.append(t1 - t0)
             geo.append(t2 - t1)
             layers.append(t3 - t2)
+            full.append(t3 - t0)
 
     def row(what, ts):
         ts = 1e3 * np.asarray(ts)
         return {"what": what, "median_ms": float(np.median(ts)), "p90_ms": float(np.percentile(ts, 90)),
                 "device": device, "points": len(pts)}
 
-    return [row("map update (per scan, all layers)", full), row("  of which: geometric layer", geo),
-            row("layers() to numpy (not per scan)", layers)]
+    return [row("fuse one scan (update_points: elevation, variance, semantic)", fuse),
+            row("geometric layer (step, slope, baseline, T_geo; at the first read after an update)", geo),
+            row("layers() to numpy (after the geometric layer)", layers),
+            row("update + read every scan (a map published after every scan)", full)]
 
 
 def bench_baselines(repeats: int = 25, device: str = "cpu", warmup: int = 3,
@@ -107,10 +117,11 @@ def bench_baselines(repeats: int = 25, device: str = "cpu", warmup: int = 3,
             _sync(device)
             t0 = time.perf_counter()
             m.update_points(pts, poses[b], lidar_height=1.0)
+            m.b_step  # noqa: B018 -- the read computes the geometric layer, where the rules differ
             _sync(device)
             if k >= warmup:
                 times[b].append(time.perf_counter() - t0)
-    return [{"what": f"map update, baseline={b}", "median_ms": float(np.median(1e3 * np.asarray(t))),
+    return [{"what": f"map update + geometric layer, baseline={b}", "median_ms": float(np.median(1e3 * np.asarray(t))),
              "p90_ms": float(np.percentile(1e3 * np.asarray(t), 90)), "device": device, "points": len(pts)}
             for b, t in times.items()]
 

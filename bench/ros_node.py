@@ -90,6 +90,8 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=20.0, help="how long to play (the drive loops)")
     ap.add_argument("--hz", type=float, default=10.0, help="frames per second published")
     ap.add_argument("--threads", default="1", help="the node's torch threads")
+    ap.add_argument("--map-rate", type=float, default=2.0,
+                    help="the node's map_rate (Hz of ~/map; conf/config.yaml ros.map_rate: 2), read by a subscriber here")
     ap.add_argument("world", nargs="*", help="Hydra overrides of the world played (default: the default world)")
     args = ap.parse_args()
 
@@ -116,7 +118,8 @@ def main() -> None:
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
     from rclpy.executors import SingleThreadedExecutor
-    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from nav_msgs.msg import OccupancyGrid
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import Image
 
     from trav.ros.diagnostics import diagnostics_values
@@ -131,6 +134,10 @@ def main() -> None:
             lat.append(time.time() - t)
 
     rx.create_subscription(Image, "/trav/traversability", on_trav, QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE))
+    maps = []  # a planner reads the map: without a subscriber the node builds none
+    rx.create_subscription(OccupancyGrid, "/trav/map", lambda m: maps.append(time.monotonic()),
+                           QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                                      durability=DurabilityPolicy.TRANSIENT_LOCAL))
     diag = []
     rx.create_subscription(DiagnosticArray, "/trav/diagnostics", lambda m: diag.append(diagnostics_values(m)),
                            QoSProfile(depth=5, reliability=ReliabilityPolicy.RELIABLE))
@@ -139,7 +146,7 @@ def main() -> None:
     threading.Thread(target=ex.spin, daemon=True).start()
 
     node = subprocess.Popen([sys.executable, "-m", "trav.ros.node", "--ros-args", "-p", f"checkpoint:={ckpt}",
-                             "-p", f"calib:={drive / 'calib.yaml'}", "-p", "device:=cpu", "-p", f"threads:={args.threads}"],
+                             "-p", f"calib:={drive / 'calib.yaml'}", "-p", "device:=cpu", "-p", f"threads:={args.threads}", "-p", f"map_rate:={args.map_rate:g}"],
                             env=env, stdout=open(tmp / "node.log", "w"), stderr=subprocess.STDOUT)
     player = subprocess.Popen([sys.executable, "-m", "trav.ros.play", str(drive), "--rate", f"{args.hz / recorded_hz:g}",
                                "--stamps", "now", "--loop", "--wait", "120"],
@@ -150,9 +157,12 @@ def main() -> None:
     with lock:
         lat.clear()
     c0, p0, t0, load0 = cpu_seconds(node.pid), cpu_seconds(player.pid), time.monotonic(), os.getloadavg()[0]
+    first = dict(diag[-1]) if diag else {}  # the node's counters as the timed window starts (1 Hz)
     time.sleep(args.seconds)
     c1, p1, t1 = cpu_seconds(node.pid), cpu_seconds(player.pid), time.monotonic()
+    n_maps = sum(t0 <= t <= t1 for t in maps)
     last = diag[-1] if diag else {}
+    in_window = {k: int(last.get(k, 0) - first.get(k, 0)) for k in ("frames", "dropped", "unpaired")}
     with lock:
         got = np.asarray(lat) * 1e3
     player.send_signal(signal.SIGINT)
@@ -177,11 +187,17 @@ def main() -> None:
     if last:
         print(f"{'node step ms (last 100)':28s} p50 {last['step_ms_p50']:.1f}  p90 {last['step_ms_p90']:.1f}   "
               f"(decode + predict + publish; pair complete to publish p50 {last['wait_ms_p50']:.1f}  p90 {last['wait_ms_p90']:.1f})")
-        print(f"{'node map update ms':28s} p50 {last['map_ms_p50']:.1f}  p90 {last['map_ms_p90']:.1f}   (after the image is out)")
+        print(f"{'node map update ms':28s} p50 {last['map_ms_p50']:.1f}  p90 {last['map_ms_p90']:.1f}   (fusing the scan, after the image is out)")
+        print(f"{'node map publish ms':28s} p50 {last.get('map_publish_ms_p50', float('nan')):.1f}  p90 {last.get('map_publish_ms_p90', float('nan')):.1f}   "
+              f"(geometric layer + ~/map + ~/elevation; {n_maps} maps received in {args.seconds:g} s, map_rate "
+              f"{args.map_rate:g} Hz)")
     print(f"{'node CPU use':28s} {100 * (c1 - c0) / (t1 - t0):.0f}% of one core (player: {100 * (p1 - p0) / (t1 - t0):.0f}%); "
           f"{1e3 * (c1 - c0) / max(1, len(got)):.0f} ms of CPU per frame processed (the budget at {args.hz:g} Hz: "
           f"{1e3 / args.hz:.0f} ms)")
-    print(f"{'node':28s} {summary.split(': ', 1)[-1]}")
+    if last:
+        print(f"{'node, in the timed window':28s} {in_window['frames']} frames, {in_window['dropped']} dropped, "
+              f"{in_window['unpaired']} unpaired (from its diagnostics at 1 Hz)")
+    print(f"{'node, whole run':28s} {summary.split(': ', 1)[-1]}")
     played = re.search(r"(\d+) frames published", (tmp / "play.log").read_text())
     print(f"{'player':28s} {played.group(1) if played else '?'} frames published over the whole run "
           "(an image and a scan each; the node's 'received' above counts the same run)")

@@ -109,6 +109,31 @@ def test_grid_moves_with_the_pose_and_recentres_on_a_jump():
     assert m.recentres == 1 and not (m.layers()["observed_count"] > 0).any()
 
 
+def test_geometric_layer_computed_when_read_is_the_layer_of_the_last_update():
+    """The geometric layer is computed at the first read after an update (scans fused between
+    two reads of the map cost nothing there): whatever the read pattern, a read gives the layer
+    the current state defines, and a box entering the map after a read shows up in the next one."""
+    rough = lambda x, y: -1.0 + 0.02 * np.sin(7 * x) * np.cos(5 * y)  # noqa: E731
+    every, once = TraversabilityMap(size=12.0), TraversabilityMap(size=12.0)
+    for k in range(6):
+        T = pose(0.3 * k)
+        for m in (every, once):
+            m.update_points(grid_scan(rough, -5, 5), T, lidar_height=1.0)
+        every.layers()  # read after every scan (the other map is read once, at the end)
+    assert np.isfinite(every.b_step)
+    A, B = every.layers(), once.layers()
+    every._update_geometric()  # from scratch, on the same state
+    C = every.layers()
+    for name in ("geo_trav", "trav"):
+        assert np.array_equal(A[name], B[name], equal_nan=True)
+        assert np.array_equal(A[name], C[name], equal_nan=True)
+    assert (every.b_step, every.baseline_source) == (once.b_step, once.baseline_source)
+    every.update_points(grid_scan(lambda x, y: np.maximum(rough(x, y), box_world(x - 1.0, y)), -5, 5),
+                        pose(4.0), lidar_height=1.0)  # a box at world x = 7.5..8.5
+    L = every.layers()
+    assert at(every, L, "geo_trav", 7.6, 0.05) < 0.5 < at(every, L, "geo_trav", 5.0, 0.05)
+
+
 def test_grid_centred_on_the_base_frame():
     T_base_lidar = np.eye(4)
     T_base_lidar[:3, 3] = (2.0, 0.0, 1.0)  # LiDAR 2 m ahead of the base, 1 m up

@@ -33,6 +33,10 @@ Per scan (as elevation_mapping_cupy does, with its defaults where it has one)
    labeler's own ``T_geo`` (:func:`trav.geometry.terrain.t_geo_unit`, same ``c_*``, ``w_*``)
    against baselines ``b_g`` that say how rough the ground the robot drives on is (below).
    While no baseline can be had, the layer is unknown (NaN), never scored against 0.
+   The layer is computed when it is read (:meth:`TraversabilityMap.layers`, ``b_step``, ...),
+   from the state the last update left, so a reader gets exactly what an update-time layer
+   would be, and scans fused between two reads (a 10 Hz LiDAR, a map published at 2 Hz) do
+   not pay for it.
 
 Baselines (``baseline=``; docs/deploy.md "The geometric layer's baseline")
 -------------------------------------------------------------------------
@@ -108,8 +112,8 @@ class TraversabilityMap:
         c_step, c_slope, w_step, w_slope, tau: the labeler's ``T_geo`` parameters.
         footprint_radius: radius (m) of the robot's footprint: the cells it drives over.
         baseline: how ``b_g`` is found: ``driven`` (falling back to ``ring``), ``ring``,
-            ``footprint`` or ``zero`` (module docstring). After each update :attr:`b_step`,
-            :attr:`b_slope` hold the values used (NaN: none, the layer is unknown) and
+            ``footprint`` or ``zero`` (module docstring). :attr:`b_step`, :attr:`b_slope` hold
+            the values of the last update's layer (NaN: none, the layer is unknown) and
             :attr:`baseline_source` the rule that gave them (``"none"``: no rule could).
         driven_radius: driven-over cells within this distance of the base give ``b_g`` (m).
         min_baseline_cells: a rule with fewer cells gives no baseline.
@@ -156,6 +160,9 @@ class TraversabilityMap:
         rr = self.resolution * (torch.arange(n, device=self.device) - n // 2)
         d2 = rr[:, None] ** 2 + rr[None, :] ** 2
         self._footprint = d2 <= max(float(footprint_radius), self.resolution) ** 2
+        rows = torch.nonzero(self._footprint.any(1)).squeeze(1)  # the footprint's bounding box
+        self._fp_box = (slice(int(rows[0]), int(rows[-1]) + 1),) * 2
+        self._footprint_patch = self._footprint[self._fp_box]
         self._near = d2 <= float(driven_radius) ** 2
         self._ring = d2 <= float(ring_radius) ** 2
         self.min_baseline_cells = max(1, int(min_baseline_cells))
@@ -165,8 +172,8 @@ class TraversabilityMap:
         self.base_z = 0.0
         self.recentres = 0
         self.updates = 0
-        self.b_step = self.b_slope = float("nan")
-        self.baseline_source = "none"
+        self._b = (float("nan"), float("nan"), "none")  # b_step, b_slope, rule of the last geometric layer
+        self._geo_stale = False
 
     # ---- grid placement ----------------------------------------------------------------------
 
@@ -265,21 +272,23 @@ class TraversabilityMap:
         acc.zero_()
         acc[0].index_add_(0, lin, inv_v)
         acc[1].index_add_(0, lin, inv_v * w[2].masked_fill(drop, 0.0))
-        W, Z = acc[0, : n * n].view(n, n), acc[1, : n * n].view(n, n)
-        hit = W > 0
-        Wc = W.masked_fill(~hit, 1.0)
-        z_m, v_m = Z / Wc, 1.0 / Wc
-
+        # the Kalman update touches only the cells this scan hit (a spinning LiDAR's scan hits
+        # ~8-13% of a 30 m grid): gather them, update, scatter back
+        cells = torch.nonzero(acc[0, : n * n] > 0).squeeze(1)
+        Wc, Zc = acc[0, cells], acc[1, cells]
+        z_m, v_m = Zc / Wc, 1.0 / Wc
         st = self._state
-        h, v, seen = st[_ELEV], st[_VAR], st[_COUNT] > 0
+        flat = st.view(6, n * n)
+        h, v, cnt = flat[_ELEV, cells], flat[_VAR, cells], flat[_COUNT, cells]
+        seen = cnt > 0
         fuse = seen & ((z_m - h).abs() <= self.gate * torch.sqrt(v + v_m))
         new_h = torch.where(fuse, (h * v_m + z_m * v) / (v + v_m).clamp_min(1e-12), torch.where(seen, h, z_m))
         new_v = torch.where(fuse, v * v_m / (v + v_m).clamp_min(1e-12),
                             torch.where(seen, v + self.outlier_variance, v_m))
-        st[_ELEV] = torch.where(hit, new_h, h)
-        st[_VAR] = torch.where(hit, new_v, v)
-        st[_COUNT] += hit.float()
-        st[_DRIVEN].masked_fill_(self._footprint, 1.0)  # the base is the grid's centre cell
+        flat[_ELEV, cells] = new_h
+        flat[_VAR, cells] = new_v
+        flat[_COUNT, cells] = cnt + 1.0
+        st[_DRIVEN][self._fp_box].masked_fill_(self._footprint_patch, 1.0)  # the base is the grid's centre cell
         if point_prob is not None:
             pp = torch.as_tensor(np.asarray(point_prob) if not torch.is_tensor(point_prob) else point_prob,
                                  dtype=torch.float32, device=dev)
@@ -289,10 +298,37 @@ class TraversabilityMap:
             ok = keep & torch.isfinite(pp)
             acc[2].index_add_(0, lin, pp.masked_fill(~ok, 0.0))
             acc[3].index_add_(0, lin, ok.float())
-            st[_SEM_SUM] += acc[2, : n * n].view(n, n)
-            st[_SEM_CNT] += acc[3, : n * n].view(n, n)
-        self._update_geometric()
+            flat[_SEM_SUM, cells] += acc[2, cells]  # points with a probability lie in hit cells
+            flat[_SEM_CNT, cells] += acc[3, cells]
+        self._geo_stale = True  # computed when read (:meth:`tensors`): scans fuse faster than maps are read
         self.updates += 1
+
+    # ---- the geometric layer (computed when read) ---------------------------------------------
+
+    @property
+    def b_step(self) -> float:
+        """The step baseline ``b_g`` (m) of the geometric layer as of the last update (NaN: none)."""
+        return self._fresh()[0]
+
+    @property
+    def b_slope(self) -> float:
+        """The slope baseline ``b_g`` (rad) as of the last update (NaN: none)."""
+        return self._fresh()[1]
+
+    @property
+    def baseline_source(self) -> str:
+        """The rule that gave the baselines as of the last update (``"none"``: no rule could)."""
+        return self._fresh()[2]
+
+    def _fresh(self) -> tuple[float, float, str]:
+        """Recompute the geometric layer if a scan was fused since it was last computed. It
+        depends only on the current state (elevation, counts, driven-over cells, the base's
+        height), so computing it at read time gives exactly the layer an update would have
+        left, and scans that nobody reads in between cost nothing here."""
+        if self._geo_stale:
+            self._update_geometric()
+            self._geo_stale = False
+        return self._b
 
     def _update_geometric(self) -> None:
         """Step / slope in a k x k window over the observed cells, scored with ``T_geo``."""
@@ -318,7 +354,7 @@ class TraversabilityMap:
         step = (zmax - zmin) if self.step == "window" else (E - zmin)
         step = step.masked_fill_(~ok, float("nan"))
         b_step, b_slope, source = self._baselines(step, slope, ok, E)
-        self.b_step, self.b_slope, self.baseline_source = b_step, b_slope, source
+        self._b = (b_step, b_slope, source)
         if source == "none":  # no baseline: unknown, not scored against 0
             self._geo = torch.full_like(step, float("nan"))
             return
@@ -364,6 +400,7 @@ class TraversabilityMap:
 
     def tensors(self) -> dict[str, torch.Tensor]:
         """The :data:`LAYERS` as (n, n) tensors on the map's device (no host copy)."""
+        self._fresh()
         st = self._state
         nan = torch.tensor(float("nan"), device=self.device)
         seen = st[_COUNT] > 0

@@ -18,8 +18,10 @@
   to that publication: the node's own latency;
 * ``stamp_age_ms_p50`` / ``_p90``: wall clock minus the camera stamp at publication (an
   end-to-end latency when the sensors stamp with the wall clock);
-* ``map_ms_p50`` / ``_p90``: one map update (``TraversabilityMap.update``), after the
-  traversability image is out;
+* ``map_ms_p50`` / ``_p90``: one map update (``TraversabilityMap.update``: fusing the
+  scan), after the traversability image is out;
+* ``map_publish_ms_p50`` / ``_p90``: building and publishing ``~/map`` and ``~/elevation``
+  (the geometric layer is computed here, at ``map_rate``, not per scan);
 * with ``adapt:=true`` (:meth:`trav.ros.adapt.NodeLearner.values`): ``adapt_frames_fed``
   (frames handed to the learner), ``adapt_frames_labelled``, ``adapt_frames_skipped`` (the
   labeler's SkipFrame), ``adapt_frames_waiting`` (for their look-ahead),
@@ -68,6 +70,7 @@ class Stats:
         self.wait: deque[float] = deque(maxlen=window)
         self.age: deque[float] = deque(maxlen=window)
         self.map_s: deque[float] = deque(maxlen=window)
+        self.map_pub_s: deque[float] = deque(maxlen=window)
 
     def published(self, stamp: float, step_s: float, wait_s: float) -> None:
         self.frames += 1
@@ -94,7 +97,8 @@ def diagnostics_msg(node, stamp):
             "step_ms_p50": s.pct(s.step, 50), "step_ms_p90": s.pct(s.step, 90),
             "wait_ms_p50": s.pct(s.wait, 50), "wait_ms_p90": s.pct(s.wait, 90),
             "stamp_age_ms_p50": s.pct(s.age, 50), "stamp_age_ms_p90": s.pct(s.age, 90),
-            "map_ms_p50": s.pct(s.map_s, 50), "map_ms_p90": s.pct(s.map_s, 90)}
+            "map_ms_p50": s.pct(s.map_s, 50), "map_ms_p90": s.pct(s.map_s, 90),
+            "map_publish_ms_p50": s.pct(s.map_pub_s, 50), "map_publish_ms_p90": s.pct(s.map_pub_s, 90)}
     adapt = getattr(node, "adapt", None)
     if adapt is not None:
         vals.update(adapt.values())

@@ -298,7 +298,12 @@ class TravNode(Node):
         now, v = time.monotonic(), self.values
         if self.adapt is not None:  # the look-ahead of the frames waiting in the learner
             self.adapt.poses(self.odom, waiting_only=True)
-        if getattr(self, "_map_dirty", False) and (self._wanted("map") or self._wanted("elevation")) and (v["map_rate"] <= 0 or now - getattr(self, "_map_t", 0.0) >= 1.0 / v["map_rate"]):
+        since = now - getattr(self, "_map_t", 0.0)
+        period = 1.0 / v["map_rate"] if v["map_rate"] > 0 else 0.0
+        # a map is due; it waits while an image is queued (that image's traversability goes out
+        # first), but not past a second period (a node that is always behind still maps)
+        due = since >= period and (len(self.pairs) == 0 or since >= 2 * period)
+        if getattr(self, "_map_dirty", False) and due and (self._wanted("map") or self._wanted("elevation")):
             self._publish_map()
             self._map_t, self._map_dirty = now, False
         if v["diagnostics_rate"] > 0 and now - getattr(self, "_diag_t", 0.0) >= 1.0 / v["diagnostics_rate"]:
@@ -311,7 +316,8 @@ class TravNode(Node):
         return self.pub[name].get_subscription_count() > 0
 
     def _publish_map(self) -> None:
-        L = self.map.layers()
+        t0 = time.perf_counter()
+        L = self.map.layers()  # computes the geometric layer (scans since the last map only fused)
         hdr = C.header(self._map_stamp, self.values["odom_frame"])
         self.pub["map"].publish(C.occupancy_grid(occupancy_values(L["trav"]), L["origin"], self.map.resolution, hdr))
         seen = L["observed_count"] > 0
@@ -320,6 +326,7 @@ class TravNode(Node):
                 "variance": L["variance"][seen]}
         self.pub["elevation"].publish(C.cloud(cols, hdr))
         self.stats.maps += 1
+        self.stats.map_pub_s.append(time.perf_counter() - t0)
 
 
 def main(argv: list[str] | None = None) -> int:
