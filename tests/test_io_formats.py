@@ -11,8 +11,14 @@ import struct
 import numpy as np
 import pytest
 
-from trav.io import (DataError, read_point_labels, read_scan, read_scan_raw, write_point_labels,
-                     write_scan)
+from trav.io import (
+    DataError,
+    read_point_labels,
+    read_scan,
+    read_scan_raw,
+    write_point_labels,
+    write_scan,
+)
 
 
 def test_read_scan_drops_no_returns_and_zeroes_a_nan_intensity(tmp_path):
