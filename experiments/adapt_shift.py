@@ -1,7 +1,7 @@
 """Learning while driving on a shifted world (issue 21, part 3): frozen vs adapting vs offline.
 
 ``python -m experiments.adapt_shift SHIFT [--seeds 0,1,2] [--out DIR] [--source CKPT]
-[--jobs 2] [--collect] [override ...]``, with ``SHIFT`` one of :data:`SHIFTS`:
+[--jobs 2] [--collect] [--tag NAME] [override ...]``, with ``SHIFT`` one of :data:`SHIFTS`:
 
 * ``offroad-campus``, ``offroad-urban``: the start network is trained on the default off-road
   world (the main command, world seed 0; ``--source CKPT`` reuses one) and drives a campus or
@@ -25,6 +25,10 @@ The compute budget is what this project's 2-core CPU machine sustains in real ti
 4 against a budget of 71 (0.87 steps per second of drive), so the simulated runs get
 :data:`STEPS_PER_S` steps per second. The knobs of the learner are the defaults in
 ``conf/config.yaml`` ``adapt:``; nothing here was chosen on these worlds' GT.
+
+``--tag NAME override ...`` reruns only the adapt stage with the overrides (another budget,
+learning rate, buffer) against the untagged runs' start networks and ceilings, under
+``SHIFT+NAME``: what limits the gap closed.
 
 Runs already finished under ``--out`` (a ``metrics.json`` with the adapt stage's metrics) are not
 run again; ``--collect`` only reads them. Prints a markdown table (mean ± std over seeds, and
@@ -97,9 +101,22 @@ def done(run: Path, key: str) -> bool:
     return m.is_file() and key in json.loads(m.read_text())
 
 
-def run_seed(shift: str, seed: int, out: Path, source: Path | None, extra: list[str]) -> Path:
-    """The start network (hard-light: this seed's midday run) and the target run of one seed."""
+def run_seed(shift: str, seed: int, out: Path, source: Path | None, extra: list[str], tag: str = "") -> Path:
+    """The start network (hard-light: this seed's midday run) and the target run of one seed.
+    With ``tag``: only the adapt stage again, with ``extra`` (e.g. another budget), against the
+    untagged run's start network and ceiling (which must have finished), under ``SHIFT+TAG``."""
     src_args, target = SHIFTS[shift]
+    if tag:
+        first = out / shift / f"seed{seed}"
+        ceiling = first / "adapt" / "checkpoints" / "last.ckpt"
+        if not ceiling.is_file():
+            raise SystemExit(f"--tag {tag}: run {shift} --seeds {seed} without a tag first (no {ceiling})")
+        start = first / "source" / "checkpoints" / "last.ckpt" if src_args is not None else source
+        run = out / f"{shift}+{tag}" / f"seed{seed}" / "adapt"
+        if not done(run, "adapt/seconds_driven"):
+            trav(["stages=[adapt]", f"dataset.seed={seed}", *target, *COMMON, f"adapt.checkpoint={start}",
+                  f"adapt.offline_checkpoint={ceiling}", *extra, f"hydra.run.dir={run}"], run.parent / "adapt.log")
+        return run
     base = out / shift / f"seed{seed}"
     if src_args is not None:
         src_dir = base / "source"
@@ -191,22 +208,25 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--source", type=Path, help="offroad-*: the start network (default: the main command, trained once)")
     ap.add_argument("--jobs", type=int, default=1, help="seeds run at once (one torch thread each)")
     ap.add_argument("--collect", action="store_true", help="only read the finished runs")
+    ap.add_argument("--tag", default="", help="a variant of the adapt stage (the overrides given) against the "
+                    "untagged runs' start networks and ceilings, under SHIFT+TAG")
     ap.add_argument("overrides", nargs="*", help="extra Hydra overrides for every run")
-    a = ap.parse_args(argv)
+    a = ap.parse_intermixed_args(argv)
     seeds = [int(s) for s in a.seeds.split(",")]
+    name = a.shift + (f"+{a.tag}" if a.tag else "")
     if a.collect:
-        runs = [a.out / a.shift / f"seed{s}" / "adapt" for s in seeds]
+        runs = [a.out / name / f"seed{s}" / "adapt" for s in seeds]
     else:
         source = a.source
         if SHIFTS[a.shift][0] is None and source is None:
             source = offroad_source(a.out, a.overrides)
         with ThreadPoolExecutor(max(1, a.jobs)) as ex:
-            runs = list(ex.map(lambda s: run_seed(a.shift, s, a.out, source, a.overrides), seeds))
+            runs = list(ex.map(lambda s: run_seed(a.shift, s, a.out, source, a.overrides, a.tag), seeds))
     rows = collect(runs)
-    text = table(a.shift, seeds, rows)
+    text = table(name + (f" ({' '.join(a.overrides)})" if a.overrides else ""), seeds, rows)
     print(text)
-    (a.out / f"adapt_shift_{a.shift}.md").write_text(text + "\n")
-    print(f"\nfigure: {figure(a.shift, rows, a.out / f'adapt_shift_{a.shift}.png')}")
+    (a.out / f"adapt_shift_{name}.md").write_text(text + "\n")
+    print(f"\nfigure: {figure(name, rows, a.out / f'adapt_shift_{name}.png')}")
     return 0
 
 

@@ -55,7 +55,9 @@ def _fake_trav(calls, gap):
         seed = int(next(a.split("=")[1] for a in args if a.startswith("dataset.seed=")))
         frozen, offline = 0.5, 0.9
         adapted = frozen + gap[seed] * (offline - frozen)
-        d.mkdir(parents=True)
+        (d / "checkpoints").mkdir(parents=True)
+        if "stages=[label,train,adapt]" in args:
+            (d / "checkpoints" / "last.ckpt").write_text("the ceiling")
         (d / "metrics.json").write_text(json.dumps({
             "adapt/frozen_held_out_iou": frozen, "adapt/held_out_iou": adapted, "adapt/offline_held_out_iou": offline,
             "adapt/gap_closed": gap[seed], "adapt/steps": 99.0, "adapt/seconds_driven": 123.5,
@@ -85,3 +87,21 @@ def test_runs_then_table_and_figure_and_finished_runs_are_not_rerun(tmp_path, mo
     assert calls == []  # everything finished: nothing runs again
     assert A.main(["hard-light", "--seeds", "0,2", "--out", str(tmp_path), "--collect"]) == 0
     assert "0.500 ± 0.250" in (tmp_path / "adapt_shift_hard-light.md").read_text()
+
+
+def test_a_tagged_variant_reruns_only_the_adapt_stage_against_the_same_networks(tmp_path, monkeypatch):
+    calls = []
+    monkeypatch.setattr(A, "trav", _fake_trav(calls, {0: 0.25, 1: 0.5}))
+    with pytest.raises(SystemExit, match="without a tag first"):
+        A.main(["offroad-campus", "--seeds", "0", "--out", str(tmp_path), "--source", "/src.ckpt", "--tag", "x4"])
+    assert A.main(["offroad-campus", "--seeds", "0,1", "--out", str(tmp_path), "--source", "/src.ckpt"]) == 0
+    calls.clear()
+    assert A.main(["offroad-campus", "--seeds", "0,1", "--out", str(tmp_path), "--source", "/src.ckpt",
+                   "--tag", "x4", "adapt.steps_per_s=3.2"]) == 0
+    assert [c[0] for c in calls] == ["stages=[adapt]"] * 2
+    for s, c in enumerate(calls):
+        assert "adapt.checkpoint=/src.ckpt" in c and "adapt.steps_per_s=3.2" in c
+        assert f"adapt.offline_checkpoint={tmp_path}/offroad-campus/seed{s}/adapt/checkpoints/last.ckpt" in c
+        # the override comes after the defaults, so it wins
+        assert c.index("adapt.steps_per_s=3.2") > c.index(f"adapt.steps_per_s={A.STEPS_PER_S}")
+    assert "offroad-campus+x4 (adapt.steps_per_s=3.2)" in (tmp_path / "adapt_shift_offroad-campus+x4.md").read_text()
