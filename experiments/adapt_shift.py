@@ -153,7 +153,10 @@ def collect(runs: list[Path]) -> list[dict]:
 def table(shift: str, seeds: list[int], rows: list[dict]) -> str:
     def ms(k: str) -> str:
         v = np.array([r["metrics"].get(k, np.nan) for r in rows], dtype=float)
-        return f"{np.nanmean(v):.3f} ± {np.nanstd(v):.3f}" if np.isfinite(v).any() else "-"
+        if not np.isfinite(v).any():
+            return "-"
+        f = ".0f" if k == "adapt/steps" else ".3f"
+        return f"{np.nanmean(v):{f}} ± {np.nanstd(v):{f}}"
 
     cols = [("frozen", "adapt/frozen_held_out_iou"), ("adapting", "adapt/held_out_iou"),
             ("offline", "adapt/offline_held_out_iou"), ("gap closed", "adapt/gap_closed"),
@@ -163,9 +166,16 @@ def table(shift: str, seeds: list[int], rows: list[dict]) -> str:
              f"10 s, seeds {','.join(map(str, seeds))} (mean ± std over seeds):", "",
              "| " + " | ".join(["seed", *(c for c, _ in cols)]) + " |", "|" + "---|" * (len(cols) + 1)]
     lines.append("| **mean** | " + " | ".join(ms(k) for _, k in cols) + " |")
+    def one(m: dict, k: str) -> str:
+        if k not in m:  # adapt/gap_closed: the ceiling is not above the frozen network
+            return "- (no gap)" if k == "adapt/gap_closed" else "-"
+        return f"{m[k]:.0f}" if k == "adapt/steps" else f"{m[k]:.3f}"
+
     for s, r in zip(seeds, rows, strict=True):
-        lines.append(f"| {s} | " + " | ".join(f"{r['metrics'].get(k, np.nan):.3f}" if k != "adapt/steps"
-                                              else f"{r['metrics'].get(k, np.nan):.0f}" for _, k in cols) + " |")
+        lines.append(f"| {s} | " + " | ".join(one(r["metrics"], k) for _, k in cols) + " |")
+    if any("adapt/gap_closed" not in r["metrics"] for r in rows):
+        lines += ["", "(no gap: the offline network is not above the frozen one on the held-out frames, so "
+                  "`adapt/gap_closed` is not defined there; the mean is over the other seeds)"]
     return "\n".join(lines)
 
 
