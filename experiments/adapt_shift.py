@@ -1,7 +1,8 @@
 """Learning while driving on a shifted world (issue 21, part 3): frozen vs adapting vs offline.
 
 ``python -m experiments.adapt_shift SHIFT [--seeds 0,1,2] [--out DIR] [--source CKPT]
-[--jobs 2] [--collect] [--tag NAME] [override ...]``, with ``SHIFT`` one of :data:`SHIFTS`:
+[--jobs 2] [--collect] [--tag NAME] [override ...]``, with ``SHIFT`` one of :data:`SHIFTS`
+(``all --collect [--figure PNG]``: every shift's table and one figure of the three):
 
 * ``offroad-campus``, ``offroad-urban``: the start network is trained on the default off-road
   world (the main command, world seed 0; ``--source CKPT`` reuses one) and drives a campus or
@@ -182,12 +183,27 @@ def table(shift: str, seeds: list[int], rows: list[dict]) -> str:
 def figure(shift: str, rows: list[dict], path: Path) -> Path:
     """Held-out IoU against driven time: the adapting network's curve (mean over seeds, each seed
     thin), the frozen and offline networks as levels."""
+    return figures({shift: rows}, path)
+
+
+def figures(panels: dict[str, list[dict]], path: Path) -> Path:
+    """One :func:`figure` panel per shift, side by side, in one PNG."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(6.0, 3.6))
+    fig, axes = plt.subplots(1, len(panels), figsize=(6.0 * len(panels), 3.6), squeeze=False)
+    for ax, (shift, rows) in zip(axes[0], panels.items(), strict=True):
+        _panel(ax, shift, rows)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _panel(ax, shift: str, rows: list[dict]) -> None:
     curves = [np.array([(t, iou) for t, iou, _ in r["curve"]["curve"]]) for r in rows]
     n = min(len(c) for c in curves)
     for c in curves:
@@ -203,16 +219,13 @@ def figure(shift: str, rows: list[dict], path: Path) -> Path:
     ax.set_title(f"{shift}: {len(rows)} seeds", fontsize=10)
     ax.legend(fontsize=8, loc="lower right")
     ax.grid(alpha=0.3)
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m experiments.adapt_shift", description=__doc__.splitlines()[0])
-    ap.add_argument("shift", choices=sorted(SHIFTS))
+    ap.add_argument("shift", choices=[*sorted(SHIFTS), "all"], help="all: with --collect, every shift's table "
+                    "and one figure of all three (--figure)")
+    ap.add_argument("--figure", type=Path, help="with 'all': the three-panel figure's path")
     ap.add_argument("--seeds", default="0,1,2", help="world seeds of the target worlds")
     ap.add_argument("--out", type=Path, default=Path("outputs/adapt_shift"))
     ap.add_argument("--source", type=Path, help="offroad-*: the start network (default: the main command, trained once)")
@@ -223,6 +236,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("overrides", nargs="*", help="extra Hydra overrides for every run")
     a = ap.parse_intermixed_args(argv)
     seeds = [int(s) for s in a.seeds.split(",")]
+    if a.shift == "all":
+        if not a.collect:
+            raise SystemExit("all: only with --collect (run each shift by its name)")
+        panels = {}
+        for shift in SHIFTS:
+            panels[shift] = collect([a.out / shift / f"seed{s}" / "adapt" for s in seeds])
+            print(table(shift, seeds, panels[shift]) + "\n")
+        print(f"figure: {figures(panels, a.figure or a.out / 'adapt_shift_all.png')}")
+        return 0
     name = a.shift + (f"+{a.tag}" if a.tag else "")
     if a.collect:
         runs = [a.out / name / f"seed{s}" / "adapt" for s in seeds]

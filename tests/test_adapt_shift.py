@@ -105,3 +105,18 @@ def test_a_tagged_variant_reruns_only_the_adapt_stage_against_the_same_networks(
         # the override comes after the defaults, so it wins
         assert c.index("adapt.steps_per_s=3.2") > c.index(f"adapt.steps_per_s={A.STEPS_PER_S}")
     assert "offroad-campus+x4 (adapt.steps_per_s=3.2)" in (tmp_path / "adapt_shift_offroad-campus+x4.md").read_text()
+
+
+def test_all_collects_every_shift_into_one_figure(tmp_path, monkeypatch):
+    calls = []
+    monkeypatch.setattr(A, "trav", _fake_trav(calls, {0: 0.25, 1: 0.5}))
+    with pytest.raises(SystemExit, match="only with --collect"):
+        A.main(["all", "--out", str(tmp_path)])
+    for shift in A.SHIFTS:
+        assert A.main([shift, "--seeds", "0,1", "--out", str(tmp_path), "--source", "/src.ckpt"]) == 0
+    fig = tmp_path / "three.png"
+    assert A.main(["all", "--collect", "--seeds", "0,1", "--out", str(tmp_path), "--figure", str(fig)]) == 0
+    import matplotlib.image
+
+    assert matplotlib.image.imread(fig).shape[1] > 2.5 * matplotlib.image.imread(
+        tmp_path / "adapt_shift_offroad-urban.png").shape[1]  # three panels side by side
