@@ -228,6 +228,11 @@ adapt:                     # stages=[adapt]: learn while driving (trav/deploy/on
   publish_every: 10        # steps between two weight hand-overs to the predictor
   horizon_s: null          # look-ahead a frame waits for; null: the labeler's (labeler.horizon_s, else dataset.footprint)
   n_future: null           # ... in poses; null: the labeler's footprint n_future
+  # the decision threshold of all three networks scored (frozen, adapting, offline); null: each its own
+  # (the start network's best-F1 threshold, chosen on its own world's GT, also for the adapting copy).
+  # 0.5: the refined loss's boundary; no network has a threshold chosen on this world, and a
+  # start network's threshold stops fitting as it is fine-tuned (docs/online.md "On shifted worlds")
+  threshold: 0.5
   report_at_s: [30, 60, 120]  # adapt/iou@<T>s: drive seconds the IoUs are reported at
   window_s: 10.0           # adapt/iou@<T>s on the drive: the live predictions of the frames in (T - window_s, T]
   eval_every_s: 10.0       # held-out IoU curve: one evaluation every this many seconds of drive

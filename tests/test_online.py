@@ -382,7 +382,8 @@ def test_adapt_stage_in_real_time_runs_the_worker_within_its_budget(worlds, othe
     m = run(compose_cfg(["stages=[adapt]", "dataset=folder", f"dataset.root={tmp / 'B'}", "labeler=footprint",
                          f"dataset.footprint.n_future={N_FUTURE}", "~logger", f"adapt.checkpoint={other_world}",
                          "adapt.realtime=true", "adapt.report_at_s=[5]", "adapt.held_out_frames=2",
-                         "adapt.steps_per_s=4", "adapt.figure=false"]), tmp_path / "rt")
+                         "adapt.steps_per_s=4", "adapt.figure=false", "adapt.threshold=0.3"]), tmp_path / "rt")
+    assert m["adapt/threshold"] == 0.3  # adapt.threshold decides for the networks scored
     assert m["adapt/wall_seconds"] >= 5.0  # the 5.5 s drive took its own time
     assert m["adapt/frames_labelled"] == 12 and 0 < m["adapt/steps"] <= m["adapt/steps_budget"] == 22
     assert m["adapt/label_lag_s"] >= 1.0  # a frame waits for its 3 s look-ahead (the last ones less)

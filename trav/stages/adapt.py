@@ -13,8 +13,9 @@ within ``adapt.steps_per_s`` gradient steps per second of drive. Two clocks:
   the learner works on its background thread: what it manages in time is what a robot on
   this machine would get (``adapt/steps`` against ``adapt/steps_budget``, ``adapt/label_lag_s``).
 
-Three networks are scored against the GT, each at its own threshold (the frozen and the
-adapting one at the start network's): ``frozen`` (the start, never updated), ``adapting`` and,
+Three networks are scored against the GT, all at ``adapt.threshold`` (default 0.5; ``null``:
+each at its own, the frozen and the adapting one at the start network's best-F1 threshold
+from its own world, the ceiling at its checkpoint's or 0.5): ``frozen`` (the start, never updated), ``adapting`` and,
 with ``adapt.offline_checkpoint``, ``offline`` (trained on this world's own labels: the ceiling; in ``stages=[label,train,adapt]`` the network this
 run trained). Metrics (T in ``adapt.report_at_s``, drive seconds):
 
@@ -137,6 +138,9 @@ def run_adapt(ctx: RunContext) -> dict[str, float]:
     learner, frozen = build_learner(ctx)
     offline = offline_network(ctx)
     nets = {"frozen": frozen, "adapting": learner.predictor, **({"offline": offline} if offline else {})}
+    if a.get("threshold") is not None:  # one decision threshold for the three networks compared
+        for p in nets.values():
+            p.threshold = float(a.threshold)
     thr = learner.predictor.threshold
     s0 = learner.summary()  # a restarted learner's counters go on: report this drive's
     # the stream: (drive seconds, sequence, frame index), sequences back to back
