@@ -2,7 +2,7 @@
 
 ``python -m experiments.adapt_shift SHIFT [--seeds 0,1,2] [--out DIR] [--source CKPT]
 [--jobs 2] [--collect] [--tag NAME] [override ...]``, with ``SHIFT`` one of :data:`SHIFTS`
-(``all --collect [--figure PNG]``: every shift's table and one figure of the three):
+(``all --collect [--tag NAME] [--figure PNG]``: every shift's table and one figure of the three):
 
 * ``offroad-campus``, ``offroad-urban``: the start network is trained on the default off-road
   world (the main command, world seed 0; ``--source CKPT`` reuses one) and drives a campus or
@@ -241,8 +241,9 @@ def main(argv: list[str] | None = None) -> int:
             raise SystemExit("all: only with --collect (run each shift by its name)")
         panels = {}
         for shift in SHIFTS:
-            panels[shift] = collect([a.out / shift / f"seed{s}" / "adapt" for s in seeds])
-            print(table(shift, seeds, panels[shift]) + "\n")
+            name = shift + (f"+{a.tag}" if a.tag else "")
+            panels[name] = collect([a.out / name / f"seed{s}" / "adapt" for s in seeds])
+            print(table(name, seeds, panels[name]) + "\n")
         print(f"figure: {figures(panels, a.figure or a.out / 'adapt_shift_all.png')}")
         return 0
     name = a.shift + (f"+{a.tag}" if a.tag else "")
