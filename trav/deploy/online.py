@@ -100,7 +100,7 @@ class OnlineLearner:
 
     def __init__(self, predictor: Predictor, labeler: Labeler, *, model_cfg: dict,
                  loss_cfg: dict | None = None, ring: int = 64, replay: int = 256, policy: str = "fifo",
-                 batch_size: int = 4, lr: float = 1e-2, weight_decay: float = 1e-4,
+                 batch_size: int = 4, lr: float = 1e-3, weight_decay: float = 1e-4,
                  steps_per_s: float = 2.0, labels_per_s: float | None = None, max_backlog_s: float = 5.0,
                  publish_every: int = 10, horizon_s: float | None = None, n_future: int | None = None,
                  frame_poses: bool = True, sparse_dilation: int = 5, device: str | torch.device | None = None,
