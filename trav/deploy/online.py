@@ -83,7 +83,7 @@ class OnlineLearner:
         ring: most frames kept waiting for their look-ahead.
         replay: most labelled items kept; ``policy``: ``"fifo"`` or ``"reservoir"``.
         batch_size: items per gradient step (fewer while the buffer holds fewer).
-        lr, weight_decay: AdamW, constant learning rate (default: conf/config.yaml adapt.lr, chosen on dev worlds).
+        lr, weight_decay: AdamW, constant learning rate (default: conf/config.yaml adapt.lr; docs/online.md says how it was chosen).
         steps_per_s: gradient steps per second of drive (the compute budget).
         labels_per_s: labels per second of drive (``None``: every ready frame).
         max_backlog_s: budget not spent within this many seconds of drive is dropped (a slow
