@@ -197,7 +197,6 @@ class TraversabilityMap:
         n = self.n
         if abs(dx) >= n or abs(dy) >= n:  # nothing of the old grid overlaps the new one
             self._state.zero_()
-            self._geo.fill_(float("nan"))
             self.recentres += 1
             return
         # new cell (i, j) is old cell (i + dy, j + dx): copy the overlap into the scratch grid,
@@ -243,6 +242,9 @@ class TraversabilityMap:
         else:
             base = T[:3, 3] - np.array([0.0, 0.0, float(lidar_height or 0.0)])
         self._move_to(float(base[0]), float(base[1]))
+        # the geometric layer is computed when read (:meth:`_fresh`); from here on the state
+        # differs from the one it was computed on (a shifted grid, then the fused scan)
+        self._geo_stale = True
         ox, oy = self.origin
         dev = self.device
         # column-major (3, N): reductions and the rotation run along contiguous rows
@@ -300,7 +302,6 @@ class TraversabilityMap:
             acc[3].index_add_(0, lin, ok.float())
             flat[_SEM_SUM, cells] += acc[2, cells]  # points with a probability lie in hit cells
             flat[_SEM_CNT, cells] += acc[3, cells]
-        self._geo_stale = True  # computed when read (:meth:`tensors`): scans fuse faster than maps are read
         self.updates += 1
 
     # ---- the geometric layer (computed when read) ---------------------------------------------
