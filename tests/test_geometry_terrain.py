@@ -34,18 +34,40 @@ def test_step_of_30cm_scores_near_zero():
     x, y = plane_grid(-5, 10, -3, 3)
     z = np.where(x >= 5.0, 0.3, 0.0)  # a 0.3 m curb at x = 5
     pts = np.stack([x, y, z], axis=1)
-    step, slope = step_slope(pts, cell=0.2, neighbourhood=1)
+    step, slope = step_slope(pts, cell=0.2, neighbourhood=1, step_rule="block")
     edge = np.abs(x - 5.0) < 0.15
     np.testing.assert_allclose(step[edge], 0.3, atol=1e-9)
     far = np.abs(x - 5.0) > 1.0
     assert np.abs(step[far]).max() < 1e-9
     foot = (x < 3.0) & (np.abs(y) < 1.0)  # the footprint is on the flat part
-    out = geometric_score(pts, foot, c_step=0.1, w_step=1.0, w_slope=0.0)
+    out = geometric_score(pts, foot, c_step=0.1, w_step=1.0, w_slope=0.0, step_rule="block")
     assert out["b_step"] == pytest.approx(0.0, abs=1e-9)
     assert out["t_geo"][edge].max() < 0.1
     assert out["t_geo"][far].min() > 0.999
-    both = geometric_score(pts, foot, c_step=0.1, c_slope=0.15, w_step=0.5, w_slope=0.5)
+    both = geometric_score(pts, foot, c_step=0.1, c_slope=0.15, w_step=0.5, w_slope=0.5, step_rule="block")
     assert both["t_geo"][edge].max() < 0.1
+
+
+def test_point_step_is_the_points_height_above_its_blocks_lowest():
+    """The paper's per-point step (Sec. III-A-2): at a 0.3 m curb the curb's points keep the
+    step, the ground at its foot gets none (the grid-level ``block`` rule gives both 0.3)."""
+    x, y = plane_grid(-5, 10, -3, 3)
+    z = np.where(x >= 5.0, 0.3, 0.0)
+    pts = np.stack([x, y, z], axis=1)
+    step, slope = step_slope(pts, cell=0.2, neighbourhood=1, step_rule="point")
+    block, slope_b = step_slope(pts, cell=0.2, neighbourhood=1, step_rule="block")
+    top = (x >= 5.0) & (x < 5.15)   # on the curb, its block reaches the ground below
+    foot = (x < 5.0) & (x > 4.85)   # the ground beside it
+    np.testing.assert_allclose(step[top], 0.3, atol=1e-9)
+    np.testing.assert_allclose(step[foot], 0.0, atol=1e-9)
+    np.testing.assert_allclose(block[foot], 0.3, atol=1e-9)
+    np.testing.assert_array_equal(slope, slope_b)  # the rule changes the step only
+    assert step.min() >= 0.0 and np.all(step <= block + 1e-12)
+    fp = (x < 3.0) & (np.abs(y) < 1.0)
+    out = geometric_score(pts, fp, c_step=0.1, w_step=1.0, w_slope=0.0)  # default: point
+    assert out["t_geo"][top].max() < 0.1 and out["t_geo"][foot].min() > 0.999
+    with pytest.raises(ValueError, match="step_rule"):
+        step_slope(pts, step_rule="cell")
 
 
 def test_20_degree_ramp_slope():
@@ -80,11 +102,11 @@ def test_nan_beyond_range_sparse_and_nonfinite():
 def test_cell_block_neighbourhood_reach():
     # points in x-cells 0, 1 and 3 (cell 0.2 m): a block reaches k cells either side
     pts = np.array([[0.05, 0.05, 0.0], [0.25, 0.05, 1.0], [0.65, 0.05, 5.0]] * 3)
-    step, _ = step_slope(pts, cell=0.2, neighbourhood=1, min_neighbours=1)
+    step, _ = step_slope(pts, cell=0.2, neighbourhood=1, min_neighbours=1, step_rule="block")
     # cell 0 sees cells {-1,0,1} -> z in {0, 1}; cell 1 sees {0,1,2} -> misses cell 3 (z=5)
     assert step[0] == pytest.approx(1.0) and step[1] == pytest.approx(1.0)
     assert step[2] == pytest.approx(0.0)  # cell 3 only sees itself (cells 2, 4 empty)
-    step2, _ = step_slope(pts, cell=0.2, neighbourhood=2, min_neighbours=1)
+    step2, _ = step_slope(pts, cell=0.2, neighbourhood=2, min_neighbours=1, step_rule="block")
     assert step2[1] == pytest.approx(5.0) and step2[0] == pytest.approx(1.0)
 
 

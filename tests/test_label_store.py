@@ -76,6 +76,10 @@ def test_killed_run_resumes_with_nothing_lost(tmp_path: Path):
     proc.wait(timeout=60)
     done_before = sorted(p.name for p in frames_dir.glob("offroad_00_*.npz"))
     assert killed and 0 < len(done_before) < 8, "the run finished before it could be killed"
+    # a write the kill cut short leaves a .tmp; the store removes those older than 10 min only
+    # (a younger one may be another shard's write in flight), so age them as a later run sees them
+    for t in frames_dir.parent.rglob("*.tmp"):
+        os.utime(t, (time.time() - 700, time.time() - 700))
     r = subprocess.run(_label_cmd(tmp_path, f"hydra.run.dir={tmp_path / 'r2'}"), env=env,
                        capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr[-2000:]

@@ -127,6 +127,11 @@ def test_t_geo_is_normalised_by_the_weights():
     fin = np.isfinite(a)
     assert np.allclose(a[fin], b[fin]) and np.nanmax(a) == pytest.approx(1.0)
     box = pts[:, 2] > -0.95
-    assert np.nanmax(a[box]) < 0.1 and np.nanmin(a[in_fp]) > 0.9
+    assert np.nanmin(a[in_fp]) > 0.9
+    # the per-point step (the default): a point of the box's rough top that is the lowest of
+    # its block has no step, so a few box points score high; nearly all score below tau_neg
+    assert np.mean(a[box] < 0.1) > 0.9 and np.mean(a[box] > 0.9) < 0.01
+    blk = ours_point_scores(pts, in_fp, c_step=0.05, w_step=1.0, w_slope=0.0, step_rule="block")["t_geo"]
+    assert np.nanmax(blk[box]) < 0.1  # the grid-level step flags every box point
     both = ours_point_scores(pts, in_fp)["t_geo"]  # RELLIS weights 0.5 + 0.5: still in [0, 1]
     assert np.nanmax(both) == pytest.approx(1.0) and np.nanmax(both[box]) < 0.9

@@ -13,7 +13,12 @@ tau_pos: 0.9                 # tau_pos: T_geo above this -> positive candidate (
 tau_neg: 0.1                 # tau_neg: T_geo below this -> negative candidate
 lambda_a: 0.8                # lambda_a: M_sem = M_DINO if |M_SAM| <= lambda_a |M_DINO|, else M_SAM & M_DINO
 dilation_radius_px: 100      # dilation radius of M_SAM for negatives, px at reference_width (paper: 100 at 1920)
-delta_px: 15                 # delta: positives within this many px of a negative point are dropped (not in the paper; our choice), px at reference_width
+# delta: positives within this many px (at reference_width) of a negative point are dropped
+# (the occlusion-edge filter; not in the paper, our choice). Chosen on dev worlds only by
+# experiments/tune_labeler.py (docs/results.md, "Knobs chosen on dev worlds"), with step_rule
+# point: grids 15,5,30 -> 91.5 / 91.5 / 92.0, 30,60,100 -> 92.0 / 92.0 / 92.2, 100,150,200 ->
+# 92.2 / 91.6 / 91.0 (mean dev label IoU); a plateau from 30 to 100. Before: 15, not tuned.
+delta_px: 100
 reference_width: 1920        # image width the px values above are given for (RELLIS-3D); scaled by W / reference_width
 refined_prompts: true        # RP: final SAM call with the refined prompts (false: footprint prompts only = w/o RP)
 retrieval: lowest_negative_activation   # RS: M* = argmin mean activation over P- (highest_score = w/o RS)
@@ -32,4 +37,14 @@ min_footprint_px: 20         # frames with fewer footprint pixels in view are sk
 occlusion: true              # z-buffer the projected LiDAR points
 step_cell: 0.2               # m: xy cell of the per-point step/slope neighbourhood
 step_neighbourhood: 1        # cells: block half-width (3x3 cells = 0.6 m square)
+# step of a point: "point" = its own height above the lowest point of its block, the paper's
+# "step and slope directly on each point ... rather than on grid-level representations"
+# (Sec. III-A-2); "block" = max - min z over the block, one value for every point of a cell
+# (trav before issue 22: the ground beside a car took the car's step and became P-). A fix of
+# a departure from the paper, not a tuned knob; on the dev worlds (seeds 100, 101) it moved the
+# mean label IoU 90.3 -> 91.5 (off-road/urban/campus), 80.3 -> 84.0 (hard), and 38.6 -> 94.1
+# with segmenter=oracle (python -m experiments.tune_labeler labeler=ours
+# --grid labeler.step_rule=block,point --dev-seeds 100,101 --dev-kinds offroad,urban,campus;
+# sim_margin rechecked with it: 0.6 / 0.5 / 0.7 -> 91.5 / 90.9 / 91.3, 0.6 kept).
+step_rule: point
 max_range: 80.0              # m: points farther away get no geometric score

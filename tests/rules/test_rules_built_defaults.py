@@ -97,7 +97,8 @@ def test_ours_built_by_name_holds_its_conf_values_and_fallbacks():
                                footprint=scene.footprint())
     assert lab.num_prompts == fallback(cfg["num_prompts"]) == 25
     want = {"c_step": cfg["c_step"], "c_slope": cfg["c_slope"], "w_step": cfg["w_step"], "w_slope": cfg["w_slope"],
-            "cell": cfg["step_cell"], "neighbourhood": cfg["step_neighbourhood"], "max_range": cfg["max_range"]}
+            "cell": cfg["step_cell"], "neighbourhood": cfg["step_neighbourhood"], "max_range": cfg["max_range"],
+            "step_rule": cfg["step_rule"]}
     assert lab.geo == {k: fallback(v) for k, v in want.items()}
     with pytest.raises(ValueError, match="retrieval must be one of .*got 'max'"):
         LABELERS.get("ours")(segmenter=None, features=None, footprint=None, retrieval="max")

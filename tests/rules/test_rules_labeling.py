@@ -134,8 +134,11 @@ def test_step_baseline_is_the_footprints_percentile_not_the_scans():
     assert out["b_step"] == pytest.approx(0.06, abs=1e-9)
     # T_geo = exp(-max(0, step - b) / c): the footprint's own roughness scores 1, ...
     assert np.allclose(out["t_geo"][in_fp], 1.0)
-    # ... the kerb edge exp(-(0.16 - 0.06) / 0.05) = exp(-2) (not exp(-0.16 / 0.05))
-    np.testing.assert_allclose(out["t_geo"][kerb_edge], math.exp(-2.0), rtol=1e-6)
+    # ... the kerb's edge exp(-(0.16 - 0.06) / 0.05) = exp(-2) (not exp(-0.16 / 0.05)), and
+    # the ground at its foot 1 (the per-point step: its own height above its block's lowest)
+    on_kerb = kerb_edge & (pts[:, 1] > 0)
+    np.testing.assert_allclose(out["t_geo"][on_kerb], math.exp(-2.0), rtol=1e-6)
+    np.testing.assert_allclose(out["t_geo"][kerb_edge & ~on_kerb], 1.0)
     assert geometric_baseline(out["step"], in_fp, 80) == pytest.approx(0.06, abs=1e-9)
 
 

@@ -70,7 +70,7 @@ def test_gradient_term_is_the_step_above_the_footprints_percentile(kw):
     pts, n = _with_probes(z0=-1.0)
     fp = (np.abs(pts[:, 1]) < 0.5) & (pts[:, 0] > 0)  # the strip ahead of the robot
     s = ralcf_point_scores(pts, fp, FUT, np.eye(4), h=1.0, height_std=1e9, gradient_std=0.05, **kw)
-    step, _ = step_slope(pts, **{k: v for k, v in kw.items() if k != "tau"})
+    step, _ = step_slope(pts, step_rule="block", **{k: v for k, v in kw.items() if k != "tau"})
     b = np.percentile(step[fp & np.isfinite(step)], kw.get("tau", 90.0))
     expected = 0.5 * (1.0 + np.exp(-np.maximum(0.0, step - b) ** 2 / 0.05 ** 2))
     np.testing.assert_allclose(s, expected, rtol=1e-12, equal_nan=True)

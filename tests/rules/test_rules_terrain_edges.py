@@ -14,17 +14,19 @@ def _rough_scan(n=3000, seed=0):
 
 
 def test_step_slope_defaults_each_change_the_result():
-    """0.2 m cells, a 1-cell neighbourhood, 80 m range, 3 neighbours (conf/labeler/ours.yaml's
-    step_cell, step_neighbourhood, max_range; min_neighbours is the code's)."""
+    """0.2 m cells, a 1-cell neighbourhood, 80 m range, 3 neighbours, the per-point step
+    (conf/labeler/ours.yaml's step_cell, step_neighbourhood, max_range, step_rule;
+    min_neighbours is the code's)."""
     from trav.geometry.terrain import step_slope
 
     pts = _rough_scan()
-    explicit = {"cell": 0.2, "neighbourhood": 1, "max_range": 80.0, "min_neighbours": 3}
+    explicit = {"cell": 0.2, "neighbourhood": 1, "max_range": 80.0, "min_neighbours": 3, "step_rule": "point"}
     s0, a0 = step_slope(pts)
     s1, a1 = step_slope(pts, **explicit)
     np.testing.assert_array_equal(s0, s1)
     np.testing.assert_array_equal(a0, a1)
-    for key, other in (("cell", 0.3), ("neighbourhood", 2), ("max_range", 81.0), ("min_neighbours", 4)):
+    for key, other in (("cell", 0.3), ("neighbourhood", 2), ("max_range", 81.0), ("min_neighbours", 4),
+                       ("step_rule", "block")):
         s, _ = step_slope(pts, **{**explicit, key: other})
         assert not np.array_equal(np.nan_to_num(s, nan=-1), np.nan_to_num(s0, nan=-1)), key
 
@@ -74,8 +76,10 @@ def test_step_slope_with_min_neighbours_1_scores_a_lone_point():
     from trav.geometry.terrain import step_slope
 
     pts = np.array([[0.0, 0.0, -1.0], [5.0, 5.0, -1.0], [5.05, 5.05, -0.9]])
-    step, _ = step_slope(pts, neighbourhood=0, min_neighbours=1)
+    step, _ = step_slope(pts, neighbourhood=0, min_neighbours=1, step_rule="block")
     np.testing.assert_allclose(step, [0.0, 0.1, 0.1], atol=1e-12)
+    step, _ = step_slope(pts, neighbourhood=0, min_neighbours=1)  # per point: above the lowest
+    np.testing.assert_allclose(step, [0.0, 0.0, 0.1], atol=1e-12)
     assert np.isnan(step_slope(pts, neighbourhood=0, min_neighbours=2)[0][0])
 
 

@@ -17,6 +17,8 @@ import numpy as np
 
 # per-cell moment columns: n, Σx, Σy, Σz, Σxx, Σxy, Σxz, Σyy, Σyz, Σzz
 _N_MOM = 10
+#: ``step_slope``'s step rules (its docstring)
+STEP_RULES = ("block", "point")
 
 
 def _block_offsets(k: int, ny: int) -> np.ndarray:
@@ -31,6 +33,7 @@ def step_slope(
     neighbourhood: int = 1,
     max_range: float = 80.0,
     min_neighbours: int = 3,
+    step_rule: str = "point",
 ) -> tuple[np.ndarray, np.ndarray]:
     """Per-point step and slope from one scan.
 
@@ -40,12 +43,20 @@ def step_slope(
         neighbourhood: ``k``, the block half-width in cells (block = (2k+1)^2 cells).
         max_range: points with horizontal range ``hypot(x, y)`` above this get NaN.
         min_neighbours: points whose block holds fewer points get NaN.
+        step_rule: ``"block"``: a point's step is ``max z - min z`` over its block, the same for
+            every point of a cell (a grid-level value: the ground beside a car takes the car's
+            height); ``"point"``: the point's own height above the lowest point of its block,
+            ``z_p - min z`` (the paper computes step "directly on each point ... rather than on
+            grid-level representations", Sec. III-A-2: the car's points keep a large step, the
+            ground at its foot gets ~0). The block, and so the slope, is the same for both.
 
     Returns:
-        ``(step (N,) float64 metres, slope (N,) float64 radians in [0, pi/2])``; ``step`` is
-        ``max z - min z`` over the block, ``slope`` the angle between the block covariance's
-        smallest-eigenvalue eigenvector (the fitted plane's normal) and the z axis.
+        ``(step (N,) float64 metres >= 0, slope (N,) float64 radians in [0, pi/2])``;
+        ``slope`` is the angle between the block covariance's smallest-eigenvalue eigenvector
+        (the fitted plane's normal) and the z axis.
     """
+    if step_rule not in STEP_RULES:
+        raise ValueError(f"step_rule must be one of {STEP_RULES}, got {step_rule!r}")
     p = np.asarray(points)[:, :3].astype(np.float64, copy=False)
     N = len(p)
     step = np.full(N, np.nan)
@@ -107,9 +118,11 @@ def step_slope(
     nz = np.abs(vecs[:, 2, 0])
     cell_slope = np.full(M, np.nan)
     cell_slope[good] = np.arccos(np.clip(nz, 0.0, 1.0))
-    cell_step = np.where(good, bmax - bmin, np.nan)
-
-    step[idx] = cell_step[cid]
+    if step_rule == "point":
+        cell_min = np.where(good, bmin, np.nan)
+        step[idx] = z - cell_min[cid]
+    else:
+        step[idx] = np.where(good, bmax - bmin, np.nan)[cid]
     slope[idx] = cell_slope[cid]
     return step, slope
 
@@ -192,19 +205,21 @@ def geometric_score(
     neighbourhood: int = 1,
     max_range: float = 80.0,
     min_neighbours: int = 3,
+    step_rule: str = "point",
 ) -> dict[str, np.ndarray | float]:
     """step/slope -> footprint baselines -> ``T_geo`` for one scan (defaults: RELLIS-3D values).
 
     Args:
         points: (N, 3+) LiDAR-frame points. in_footprint: (N,) bool, e.g. from
             :func:`trav.geometry.footprint.points_in_mask_bev`.
+        step_rule: :func:`step_slope`'s (``"block"`` or ``"point"``).
     Returns:
         dict with ``step`` (N,), ``slope`` (N,), ``t_geo`` (N,) float64 and the float baselines
         ``b_step``, ``b_slope``.
     """
     step, slope = step_slope(
         points, cell=cell, neighbourhood=neighbourhood, max_range=max_range,
-        min_neighbours=min_neighbours,
+        min_neighbours=min_neighbours, step_rule=step_rule,
     )
     b_step = geometric_baseline(step, in_footprint, tau)
     b_slope = geometric_baseline(slope, in_footprint, tau)

@@ -30,6 +30,7 @@ def ours_point_scores(
     cell: float = 0.2,
     neighbourhood: int = 1,
     max_range: float = 80.0,
+    step_rule: str = "point",
 ) -> dict[str, np.ndarray | float]:
     """Paper's ``T_geo`` per point, normalised to [0, 1] by ``w_step + w_slope``.
 
@@ -40,13 +41,15 @@ def ours_point_scores(
 
     Args:
         points: (N, 3+) LiDAR-frame points. in_footprint: (N,) bool (BEV footprint).
+        step_rule: :func:`trav.geometry.step_slope`'s: ``"point"`` (the paper's per-point step)
+            or ``"block"`` (the grid-level step trav used before; ``conf/labeler/ours.yaml``).
     Returns:
         dict with ``t_geo`` (N,) float64 in [0, 1] (NaN: too few neighbours / out of range),
         ``step`` (N,), ``slope`` (N,), ``b_step``, ``b_slope``.
     """
     out = geometric_score(points, in_footprint, tau=tau, c_step=c_step, c_slope=c_slope,
                           w_step=w_step, w_slope=w_slope, cell=cell, neighbourhood=neighbourhood,
-                          max_range=max_range)
+                          max_range=max_range, step_rule=step_rule)
     total = float(w_step + w_slope)
     if total <= 0:
         raise ValueError("w_step + w_slope must be > 0")
@@ -112,7 +115,9 @@ def ralcf_point_scores(
     dz = p[:, 2] - z_ref
     height = np.where(dz > 0, np.exp(-(dz**2) / height_std**2), 1.0)
 
-    step, _ = step_slope(p, cell=cell, neighbourhood=neighbourhood, max_range=max_range)
+    # RALCF's own term (the height increase along a ring), not the paper's per-point step: the
+    # grid-level max - min of the block, as in trav before issue 22
+    step, _ = step_slope(p, cell=cell, neighbourhood=neighbourhood, max_range=max_range, step_rule="block")
     fin = np.asarray(in_footprint, bool) & np.isfinite(step)
     b = float(np.percentile(step[fin], tau)) if fin.any() else 0.0
     g = np.maximum(0.0, step - b)

@@ -45,6 +45,7 @@ from trav.labelers.common import (
     project_scan,
     scaled_px,
 )
+from trav.geometry.terrain import STEP_RULES
 from trav.labelers.geometric import ours_point_scores
 from trav.labelers.similarity import similarity_mask
 from trav.registry import LABELERS
@@ -74,7 +75,7 @@ class OursLabeler(Labeler):
         w_step: float = 0.5,
         w_slope: float = 0.5,
         dilation_radius_px: float = 100.0,
-        delta_px: float = 15.0,
+        delta_px: float = 100.0,
         reference_width: int = 1920,
         refined_prompts: bool = True,
         retrieval: str = "lowest_negative_activation",
@@ -87,14 +88,18 @@ class OursLabeler(Labeler):
         step_cell: float = 0.2,
         step_neighbourhood: int = 1,
         max_range: float = 80.0,
+        step_rule: str = "point",
     ):
         if retrieval not in RETRIEVALS:
             raise ValueError(f"retrieval must be one of {RETRIEVALS}, got {retrieval!r}")
+        if step_rule not in STEP_RULES:
+            raise ValueError(f"step_rule must be one of {STEP_RULES}, got {step_rule!r}")
         self.segmenter, self.features, self.footprint = segmenter, features, footprint
         self.num_prompts = int(num_prompts)
         self.tau, self.tau_pos, self.tau_neg, self.lambda_a = tau, tau_pos, tau_neg, lambda_a
         self.geo = {"c_step": c_step, "c_slope": c_slope, "w_step": w_step, "w_slope": w_slope,
-                    "cell": step_cell, "neighbourhood": step_neighbourhood, "max_range": max_range}
+                    "cell": step_cell, "neighbourhood": step_neighbourhood, "max_range": max_range,
+                    "step_rule": step_rule}
         self.dilation_radius_px, self.delta_px = dilation_radius_px, delta_px
         self.reference_width = int(reference_width)
         self.refined_prompts, self.retrieval, self.multimask = bool(refined_prompts), retrieval, multimask
