@@ -33,6 +33,7 @@ from scipy.spatial import cKDTree
 
 from trav.data import Frame, Sequence
 from trav.geometry import geometry_points, pixel_lookup
+from trav.geometry.terrain import STEP_RULES
 from trav.labelers.base import Labeler, LabelResult
 from trav.labelers.common import (
     choose_candidate,
@@ -45,7 +46,6 @@ from trav.labelers.common import (
     project_scan,
     scaled_px,
 )
-from trav.geometry.terrain import STEP_RULES
 from trav.labelers.geometric import ours_point_scores
 from trav.labelers.similarity import similarity_mask
 from trav.registry import LABELERS
