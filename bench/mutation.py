@@ -8,6 +8,7 @@ Run from the repository root (slow: not part of CI; on a shared machine prefix
     python bench/mutation.py --report                # survivors per module of the last runs only
     python bench/mutation.py --recheck --module trav/metrics.py   # after adding tests: rerun its survivors
     python bench/mutation.py --new-only --module trav/metrics.py  # ... but not those listed as equivalent
+    python bench/mutation.py --timeouts                # rerun mutmut's timeouts, one child at a time
     python bench/mutation.py --planted               # the hand-planted bugs of issue 14 (minutes)
     python bench/mutation.py --planted --baseline    # ... against the suite before issue 14's tests
 
@@ -54,8 +55,11 @@ def _env() -> dict[str, str]:
 
 # -- mutmut, one module at a time ----------------------------------------------------------
 
-# mutmut's statuses; "timeout" counts as killed (the mutant made a test hang), as mutmut does
-KILLED = ("killed", "timeout", "caught by type check")
+# mutmut's statuses. "timeout" is not counted as killed (mutmut counts it so): on this machine
+# with --max-children 2 mutmut timed out mutants whose tests pass in 4 s when run alone
+# (docs/mutation.md); ``--timeouts`` reruns them one at a time for a real verdict.
+KILLED = ("killed", "caught by type check")
+TIMEOUT = "timeout"
 
 
 def configured_modules() -> list[str]:
@@ -96,8 +100,9 @@ def mutmut_results() -> dict[str, dict[str, list[str]]]:
 
 def print_report(modules: list[str]) -> None:
     res, eq = mutmut_results(), equivalent_mutants()
-    print("| module | mutants | killed | survived | of which equivalent | no tests | not checked / other | score |")
-    print("|---|---|---|---|---|---|---|---|")
+    print("| module | mutants | killed | survived | of which equivalent | no tests | timeout | "
+          "not checked / other | score |")
+    print("|---|---|---|---|---|---|---|---|---|")
     tot = defaultdict(int)
     listing = []
     for mod in modules:
@@ -109,20 +114,24 @@ def print_report(modules: list[str]) -> None:
         killed = sum(len(st.get(k, [])) for k in KILLED)
         surv = sorted(st.get("survived", []))
         notests = sorted(st.get("no tests", []))
-        other = n - killed - len(surv) - len(notests)
+        timeouts = len(st.get(TIMEOUT, []))
+        other = n - killed - len(surv) - len(notests) - timeouts
         equiv = [m for m in surv + notests if m in eq]
-        score = f"{100 * killed / (n - other):.1f}%" if n > other else "not run"
-        print(f"| {mod} | {n} | {killed} | {len(surv)} | {len(equiv)} | {len(notests)} | {other} | "
-              f"{score} |")
+        # a timeout is neither a kill nor a survivor until --timeouts has rerun it
+        done = n - other - timeouts
+        score = f"{100 * killed / done:.1f}%" if done else "not run"
+        print(f"| {mod} | {n} | {killed} | {len(surv)} | {len(equiv)} | {len(notests)} | {timeouts} | "
+              f"{other} | {score} |")
         for k, v in (("mutants", n), ("killed", killed), ("survived", len(surv)),
-                     ("equivalent", len(equiv)), ("no tests", len(notests)), ("other", other)):
+                     ("equivalent", len(equiv)), ("no tests", len(notests)), ("timeout", timeouts),
+                     ("other", other)):
             tot[k] += v
         listing += [(mod, m, "equivalent" if m in eq else ("no tests" if m in notests else "survived"))
                     for m in surv + notests]
     if tot["mutants"]:
-        done = tot["mutants"] - tot["other"]
+        done = tot["mutants"] - tot["other"] - tot["timeout"]
         print(f"| **all run** | {tot['mutants']} | {tot['killed']} | {tot['survived']} | "
-              f"{tot['equivalent']} | {tot['no tests']} | {tot['other']} | "
+              f"{tot['equivalent']} | {tot['no tests']} | {tot['timeout']} | {tot['other']} | "
               f"{100 * tot['killed'] / max(1, done):.1f}% |")
         print(f"\nscore counting the equivalent survivors as harmless: "
               f"{100 * (tot['killed'] + tot['equivalent']) / max(1, done):.1f}%")
@@ -139,12 +148,14 @@ def _meta(mod: str) -> dict | None:
     return json.loads(meta.read_text()) if meta.is_file() else None
 
 
-# mutmut exit codes (mutmut.stats.status_by_exit_code): None not checked, 0 survived, 5/33 no tests
+# mutmut exit codes (mutmut.stats.status_by_exit_code): None not checked, 0 survived, 5/33 no tests,
+# 36 / -24 / 24 / 152 / 255 timeout (SIGXCPU from its CPU or wall limit)
 SURVIVED_CODES = (0, 5, 33)
+TIMEOUT_CODES = (36, -24, 24, 152, 255)
 
 
 def run_mutmut(modules: list[str], max_children: int, together: bool = False,
-               recheck: bool = False, new_only: bool = False) -> None:
+               recheck: bool = False, new_only: bool = False, timeouts: bool = False) -> None:
     """``mutmut run`` per module (or, with ``together``, one run over all of them: one clean
     test run instead of one per module).
 
@@ -152,16 +163,17 @@ def run_mutmut(modules: list[str], max_children: int, together: bool = False,
     mutants/ is given by the names of its unchecked mutants (plus, with ``recheck``, of its
     survivors: after adding tests; with ``new_only``, only the survivors not listed as
     equivalent in docs/mutation.md, the quick way to see whether new tests kill their targets);
-    a module not run before by its name glob. Results are kept in mutants/: an interrupted run
-    goes on where it stopped. (mutmut itself resets a function's survivors to "not checked"
-    when a new test file reaches it; a later plain run checks those.)"""
+    a module not run before by its name glob; with ``timeouts``, only its timeouts (the caller
+    runs them with one child). Results are kept in mutants/: an interrupted run goes on where
+    it stopped. (mutmut itself resets a function's survivors to "not checked" when a new test
+    file reaches it; a later plain run checks those.)"""
     equivalent = equivalent_mutants() if new_only else {}
 
     def names(mod: str) -> list[str]:
         data = _meta(mod)
         if data is None:
-            return [f"{mod}.*"]
-        want = (None, *SURVIVED_CODES) if recheck else (None,)
+            return [] if timeouts else [f"{mod}.*"]
+        want = TIMEOUT_CODES if timeouts else (None, *SURVIVED_CODES) if recheck else (None,)
         return [k for k, code in data["exit_code_by_key"].items()
                 if code in want and not (code is not None and k in equivalent)]
 
@@ -241,6 +253,8 @@ def main() -> int:
                     help="like --recheck, but leave out the survivors listed as equivalent")
     ap.add_argument("--together", action="store_true",
                     help="one mutmut run over all the chosen modules (saves a clean run per module)")
+    ap.add_argument("--timeouts", action="store_true",
+                    help="rerun the chosen modules' timeouts only, with one child (a timeout is no verdict)")
     args = ap.parse_args()
     if args.planted:
         return run_planted(args.baseline, tuple(args.skip), args.only)
@@ -256,8 +270,8 @@ def main() -> int:
                              f"pyproject.toml; choose from {', '.join(modules)}")
         modules = wanted
     if not args.report:
-        run_mutmut(modules, args.max_children, args.together, args.recheck or args.new_only,
-                   args.new_only)
+        run_mutmut(modules, 1 if args.timeouts else args.max_children, args.together or args.timeouts,
+                   args.recheck or args.new_only, args.new_only, args.timeouts)
     print_report(modules)
     return 0
 

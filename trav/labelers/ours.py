@@ -10,7 +10,10 @@ Per frame (numbers: conf/labeler/ours.yaml, with the paper's symbols):
    ``M_SAM & M_DINO``;
 3. geometric branch: per-point step / slope -> ``T_geo`` against the ``tau``-percentile
    baseline of the points in the BEV footprint (in the calibration's gravity-aligned base
-   frame when it gives ``T_base_lidar``, else in the LiDAR frame);
+   frame when it gives ``T_base_lidar``, else in the LiDAR frame); a point's step is its own
+   height above the lowest point of its neighbourhood (``step_rule="point"``, the paper's
+   "directly on each point"; ``"block"``: the neighbourhood's max - min, the same for every
+   point of a cell, so the ground beside an obstacle takes the obstacle's step);
 4. refined prompt candidates: ``P+`` = projected points with ``T_geo > tau_pos`` inside
    ``M_sem``, minus those within ``delta`` pixels of a point with ``T_geo < tau_neg``
    (occlusion edges); ``P-`` = points with ``T_geo < tau_neg`` inside ``M_SAM`` dilated by a
