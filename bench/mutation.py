@@ -183,8 +183,16 @@ def run_mutmut(modules: list[str], max_children: int, together: bool = False,
         print(f"== mutmut: {', '.join(group)}: {len(todo)} mutants to check", file=sys.stderr, flush=True)
         if not todo:
             continue
-        subprocess.run([sys.executable, "-m", "mutmut", "run", "--max-children", str(max_children), *todo],
-                       cwd=REPO, env=_env(), check=False, stdout=sys.stderr)
+        # every mutant's pytest makes its own basetemp, and pytest's cleanup of old ones does not
+        # keep up with mutmut's children: a run of a few hundred mutants filled this machine's
+        # disk (2026-12-18). Their tmp dirs go under one root, removed when mutmut is done.
+        root = Path(tempfile.mkdtemp(prefix="trav-mutation-pytest-"))
+        try:
+            subprocess.run([sys.executable, "-m", "mutmut", "run", "--max-children", str(max_children), *todo],
+                           cwd=REPO, env={**_env(), "PYTEST_DEBUG_TEMPROOT": str(root)}, check=False,
+                           stdout=sys.stderr)
+        finally:
+            shutil.rmtree(root, ignore_errors=True)
 
 
 # -- planted bugs --------------------------------------------------------------------------
