@@ -150,9 +150,15 @@ def read_scan_raw(path: str | Path, fields=DEFAULT_LIDAR_FIELDS) -> np.ndarray:
 
 
 def write_scan(path: str | Path, points: np.ndarray) -> None:
-    """Write (N, 4) points as little-endian float32 ``x, y, z, intensity`` (atomically)."""
-    pts = np.ascontiguousarray(points, dtype="<f4").reshape(-1, 4)
-    atomic_write_bytes(path, pts.tobytes())
+    """Write (N, 4) points (or a flat array of whole records) as little-endian float32
+    ``x, y, z, intensity`` (atomically). Raises ``ValueError`` naming ``path`` for any other
+    shape: an (N, 3) array whose size happens to be a multiple of 4 would otherwise be written
+    as garbage records."""
+    pts = np.ascontiguousarray(points, dtype="<f4")
+    if not ((pts.ndim == 2 and pts.shape[1] == 4) or (pts.ndim == 1 and pts.size % 4 == 0)):
+        raise ValueError(f"{path}: write_scan takes (N, 4) points x, y, z, intensity (or a flat "
+                         f"array of whole records); got shape {pts.shape}")
+    atomic_write_bytes(path, pts.reshape(-1, 4).tobytes())
 
 
 # the last bytes of a whole file: JPEG's EOI marker, PNG's IEND chunk (with its CRC)
