@@ -235,8 +235,19 @@ def check_label_size(label: np.ndarray, image: np.ndarray, path: str | Path) -> 
 
 
 def write_png(path: str | Path, array: np.ndarray, *, rgb: bool = False) -> None:
-    """Write a uint8/uint16 array as PNG atomically; ``rgb=True`` for (H, W, 3) RGB input.
-    Raises :class:`DataError` naming ``path`` when the file cannot be written."""
+    """Write a uint8/uint16 array as PNG atomically: (H, W) grey, (H, W, 3) BGR or (H, W, 4)
+    BGRA; ``rgb=True`` for (H, W, 3) RGB input.
+
+    Raises ``ValueError`` naming ``path`` for any other dtype or shape (OpenCV would write a
+    float or int32 array cast to 8 bits without an error, so probabilities in [0, 1] became a
+    black image), :class:`DataError` naming ``path`` when the file cannot be written."""
+    array = np.asarray(array)
+    channels = (3,) if rgb else (1, 3, 4)
+    if array.dtype not in (np.uint8, np.uint16) or array.size == 0 or not (
+            array.ndim == 2 and not rgb or array.ndim == 3 and array.shape[2] in channels):
+        want = "(H, W, 3) RGB" if rgb else "(H, W), (H, W, 3) or (H, W, 4)"
+        raise ValueError(f"{path}: write_png takes a non-empty uint8 or uint16 {want} array; "
+                         f"got {array.dtype} {array.shape}")
     arr = cv2.cvtColor(array, cv2.COLOR_RGB2BGR) if rgb else array
     ok, buf = cv2.imencode(".png", arr)
     if not ok:
