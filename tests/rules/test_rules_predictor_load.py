@@ -48,3 +48,19 @@ def test_the_lidar_backend_override_reaches_the_network(ckpts):
     assert Predictor.from_checkpoint(sized, device="cpu").model.lidar_encoder.backend == "dense"
     p = Predictor.from_checkpoint(sized, device="cpu", lidar_backend="auto")
     assert p.model.lidar_encoder.backend == "auto"
+
+
+def test_the_device_reaches_the_predictor(ckpts):
+    p = Predictor.from_checkpoint(ckpts[0], device="meta")  # not the default's cpu: it is passed on
+    assert p.device == torch.device("meta")
+    assert next(p.model.parameters()).device == torch.device("meta")
+
+
+def test_the_errors_name_the_setting_that_gave_the_path(tmp_path):
+    missing = tmp_path / "nope.ckpt"
+    with pytest.raises(CheckpointError) as e:
+        Predictor.from_checkpoint(missing, device="cpu")
+    assert str(e.value).endswith("; pass predict.checkpoint=PATH")
+    with pytest.raises(CheckpointError) as e:
+        Predictor.from_checkpoint(missing, device="cpu", source="map.checkpoint=PATH")
+    assert str(e.value).endswith("; pass map.checkpoint=PATH")
