@@ -6,6 +6,7 @@ with random weights (what it predicts does not matter here, only which camera it
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 import pytest
 
@@ -87,3 +88,23 @@ def test_the_scaled_calib_is_kept_for_its_camera_and_remade_for_another(model):
     np.testing.assert_array_equal(np.isnan(got.point_prob), np.isnan(want.point_prob))
     np.testing.assert_allclose(got.prob, want.prob, atol=1e-6)
     assert got.points_in_view == want.points_in_view
+
+
+def test_the_staging_buffers_are_filled_in_place(model):
+    """The resized image goes into the predictor's own (H, W, 3) uint8 array, every frame, and
+    the device tensors live on the predictor's device (``meta`` here: any device but the
+    default's cpu)."""
+    p = Predictor(model, NET, device="cpu")
+    image, pts, calib = frame(cam(128, 96))
+    p(image, pts, calib)
+    small = p._buf["small"]
+    assert small.dtype == np.uint8 and small.shape == (64, 96, 3)
+    np.testing.assert_array_equal(small, cv2.resize(image, NET, interpolation=cv2.INTER_AREA))
+    image2 = frame(cam(128, 96), seed=5)[0]
+    p(image2, pts, calib)
+    assert p._buf["small"] is small  # the same array, refilled
+    np.testing.assert_array_equal(small, cv2.resize(image2, NET, interpolation=cv2.INTER_AREA))
+    m = Predictor(model, NET, device="meta")
+    _, buf = m._buffers(cam(128, 96))
+    assert buf["image"].device.type == "meta" and buf["lidar"].device.type == "meta"
+    assert buf["image"].shape == (1, 3, 64, 96) and buf["lidar"].shape == (1, 5, 64, 96)
