@@ -32,6 +32,7 @@ import argparse
 import importlib.util
 import os
 import shutil
+import signal
 import subprocess
 import sys
 import tempfile
@@ -154,6 +155,29 @@ SURVIVED_CODES = (0, 5, 33)
 TIMEOUT_CODES = (36, -24, 24, 152, 255)
 
 
+#: no single file written under mutmut may be larger (bytes); see :func:`run_mutmut`
+FILE_SIZE_LIMIT = 2 * 2**30
+#: mutmut is stopped when the disk has less free space than this (bytes)
+MIN_FREE_BYTES = 5 * 2**30
+
+
+def _limit_file_size() -> None:
+    import resource
+
+    resource.setrlimit(resource.RLIMIT_FSIZE, (FILE_SIZE_LIMIT, FILE_SIZE_LIMIT))
+
+
+def _du(path: Path) -> int:
+    total = 0
+    for dirpath, _dirs, files in os.walk(path):
+        for f in files:
+            try:
+                total += os.lstat(os.path.join(dirpath, f)).st_size
+            except OSError:
+                pass
+    return total
+
+
 def run_mutmut(modules: list[str], max_children: int, together: bool = False,
                recheck: bool = False, new_only: bool = False, timeouts: bool = False) -> None:
     """``mutmut run`` per module (or, with ``together``, one run over all of them: one clean
@@ -186,11 +210,26 @@ def run_mutmut(modules: list[str], max_children: int, together: bool = False,
         # every mutant's pytest makes its own basetemp, and pytest's cleanup of old ones does not
         # keep up with mutmut's children: a run of a few hundred mutants filled this machine's
         # disk (2026-12-18). Their tmp dirs go under one root, removed when mutmut is done.
+        # And the disk filled up once more (2026-12-22) with that root in place: some mutant's
+        # tests write without bound. So no file mutmut or a mutant writes may pass
+        # FILE_SIZE_LIMIT (RLIMIT_FSIZE: the writer gets SIGXFSZ, which mutmut counts as a kill),
+        # and the run stops, naming the root, when less than MIN_FREE_BYTES of disk are left.
         root = Path(tempfile.mkdtemp(prefix="trav-mutation-pytest-"))
         try:
-            subprocess.run([sys.executable, "-m", "mutmut", "run", "--max-children", str(max_children), *todo],
-                           cwd=REPO, env={**_env(), "PYTEST_DEBUG_TEMPROOT": str(root)}, check=False,
-                           stdout=sys.stderr)
+            proc = subprocess.Popen([sys.executable, "-m", "mutmut", "run", "--max-children", str(max_children),
+                                     *todo], cwd=REPO, env={**_env(), "PYTEST_DEBUG_TEMPROOT": str(root)},
+                                    stdout=sys.stderr, preexec_fn=_limit_file_size, start_new_session=True)
+            while proc.poll() is None:
+                try:
+                    proc.wait(timeout=10)
+                except subprocess.TimeoutExpired:
+                    free = shutil.disk_usage(root).free
+                    if free < MIN_FREE_BYTES:
+                        print(f"bench/mutation.py: only {free / 2**30:.1f} GiB of disk left "
+                              f"({_du(root) / 2**30:.1f} GiB of it under {root}); stopping mutmut "
+                              "before its records are truncated", file=sys.stderr, flush=True)
+                        os.killpg(proc.pid, signal.SIGTERM)  # mutmut and its fork server's children
+                        proc.wait()
         finally:
             shutil.rmtree(root, ignore_errors=True)
 
