@@ -153,13 +153,51 @@ def _content_digests(root: Path) -> dict[str, str]:
         key = rel.parts[1] if len(rel.parts) > 1 else rel.parts[0]
         h = groups.setdefault(key, hashlib.sha256())
         h.update(str(rel).encode())
+        if key in FLOAT_GROUPS:  # summarised by value in _float_summaries, not hashed
+            continue
         if f.suffix == ".png":
             a = cv2.imread(str(f), cv2.IMREAD_UNCHANGED)
             h.update(f"{a.shape}{a.dtype}".encode())
             h.update(np.ascontiguousarray(a).tobytes())
         else:
             h.update(f.read_bytes())
-    return {k: h.hexdigest()[:16] for k, h in groups.items()}
+    return {k: h.hexdigest()[:16] for k, h in groups.items() if k not in FLOAT_GROUPS}
+
+
+#: groups whose floats differ in the last digit between machines with the same packages (the
+#: camera extrinsic's cos/sin, the scan's ray casting): compared by value (`_float_summaries`)
+FLOAT_GROUPS = ("calib.yaml", "lidar")
+
+
+def _float_summaries(root: Path) -> dict[str, list[float]]:
+    """calib.yaml: every number of the world's calib.yaml files (float64, in file and key order);
+    lidar: the record count and 8 fixed random projections of all scan values (float64 sums of
+    the float32 values times seeded N(0, 1) weights). A last-digit difference moves a projection
+    by ~4e-4 at most (150,000 values, 1e-6 each); a 1 cm change of one coordinate by ~1e-2."""
+    import yaml
+
+    def numbers(x):
+        if isinstance(x, dict):
+            for k in sorted(x):
+                yield from numbers(x[k])
+        elif isinstance(x, list | tuple):
+            for v in x:
+                yield from numbers(v)
+        elif isinstance(x, int | float) and not isinstance(x, bool):
+            yield float(x)
+
+    calib: list[float] = []
+    scans: list[np.ndarray] = []
+    for f in sorted(root.rglob("*")):
+        rel = f.relative_to(root)
+        if f.is_file() and len(rel.parts) > 1 and rel.parts[1] == "lidar":
+            scans.append(np.fromfile(f, "<f4").astype(np.float64))
+        elif f.is_file() and len(rel.parts) > 1 and rel.parts[1] == "calib.yaml":
+            calib += list(numbers(yaml.safe_load(f.read_text())))
+    a = np.concatenate(scans)
+    w = np.random.default_rng(0).standard_normal((8, len(a)))
+    return {"calib.yaml": calib, "lidar": [float(len(a)), *map(float, w @ a)]}
+
 
 
 # The content of four tiny worlds per kind of file (see `_content_digests`), as written by the
@@ -176,52 +214,44 @@ def _content_digests(root: Path) -> dict[str, str]:
 # hash decoded pixels and name the group that differs.)
 PINNED = {
     ("offroad", 0.0): {
-        "calib.yaml": "3844bb009fc7114f",
         "classes": "6aa87061c1b13bf6",
         "classes.yaml": "273cc7edb18f2f1e",
         "frames.txt": "0650d5dcde2a04be",
         "gt": "90f988f00f4abc06",
         "images": "cdca8f34d9a6c006",
-        "lidar": "4c6243bc5e1ae071",
         "params.yaml": "7ffc281a25ad6eff",
         "point_classes": "f9b205a785ab0197",
         "poses.txt": "6d9031330865aa52",
         "splits.yaml": "2466a6fbefc77a3b",
     },
     ("urban", 0.0): {
-        "calib.yaml": "ab2c7d36a0c5885c",
         "classes": "619f6cd5e1bb8e84",
         "classes.yaml": "61bf9d4538aac958",
         "frames.txt": "634619c33284e144",
         "gt": "18e00450c385bb69",
         "images": "0db8cd1660b4644f",
-        "lidar": "2c181e0d9ec6d2c1",
         "params.yaml": "06672cbf40d3ff63",
         "point_classes": "e9c572e8ea4e7457",
         "poses.txt": "67000e3257a91c72",
         "splits.yaml": "18cdaee76e628070",
     },
     ("campus", 0.0): {
-        "calib.yaml": "28c369623f1554f5",
         "classes": "f8c514a4c0397e2b",
         "classes.yaml": "346f6b8be94a2bd7",
         "frames.txt": "5e3f1f1c28a9bbfd",
         "gt": "1ead77bbb333e38a",
         "images": "a4bf2c38cdb041c5",
-        "lidar": "c76447df0189ce3e",
         "params.yaml": "3797587a95d96d2c",
         "point_classes": "7341da320d72e463",
         "poses.txt": "9b38411ee7b63754",
         "splits.yaml": "f0b40d300e689f9b",
     },
     ("offroad", 60.0): {
-        "calib.yaml": "3844bb009fc7114f",
         "classes": "71033b926aae155a",
         "classes.yaml": "7fbd4b4adc4e8e27",
         "frames.txt": "0650d5dcde2a04be",
         "gt": "1d5d6a86f8fdce1e",
         "images": "c98c2af612b434d5",
-        "lidar": "f21fc1f9b424f129",
         "params.yaml": "34bc8289e2260f6f",
         "point_classes": "7d9241b29ad051f2",
         "poses.txt": "6d9031330865aa52",
@@ -229,15 +259,32 @@ PINNED = {
     },
 }
 
+# calib.yaml and lidar by value (`_float_summaries`), since 2026-12-22: their hashes differed
+# between two machines with the same packages and unchanged generator code (see above), so a
+# pinned hash failed on one of them. Pinned on an AMD EPYC machine with the packages above.
+PINNED_FLOATS = {
+    ('offroad', 0.0): {"lidar": [37900.0, 63.60718246824324, -253.49848226706536, 1036.7388533876394, 810.0421109605219, 96.33190601727837, 211.44763762563534, 778.4188672616177, 177.3791806586335]},
+    ('urban', 0.0): {"lidar": [50096.0, 2638.8498566159965, -1629.1059663605681, 1396.4973604429665, -2043.1407568000848, -53.595413695091914, -137.0941313459109, 872.9791697637045, -2201.4681490800526]},
+    ('campus', 0.0): {"lidar": [40564.0, -902.8929825802796, 249.88484015845964, -1463.0812252642775, 1287.6505390335108, -584.8095464828498, -1309.0976339618576, -155.13685445944628, 648.0246840844211]},
+    ('offroad', 60.0): {"lidar": [37984.0, -829.7068609790583, -81.78070387357155, -13.859069150372093, 846.2242479038497, 447.18229861794435, 1331.9798254418504, 417.3933884176709, -257.67747959798214]},
+}
+# every world's camera: the numbers of its two calib.yaml files
+CALIB_NUMBERS = [57.20417244452209, 0.0, 47.5, 0.0, 57.20417244452209, 31.5, 0.0, 0.0, 1.0, 0.0, -1.0, 0.0, 0.0, -0.17364817766693033, -0.0, -0.984807753012208, -0.2693950992536228, 0.984807753012208, 0.0, -0.17364817766693033, -0.1998156162519103, 0.0, 0.0, 0.0, 1.0, 96.0, 64.0, 1.0, 57.20417244452209, 0.0, 47.5, 0.0, 57.20417244452209, 31.5, 0.0, 0.0, 1.0, 0.0, -1.0, 0.0, 0.0, -0.17364817766693033, -0.0, -0.984807753012208, -0.2693950992536228, 0.984807753012208, 0.0, -0.17364817766693033, -0.1998156162519103, 0.0, 0.0, 0.0, 1.0, 96.0, 64.0, 1.0]
+
 
 @pytest.mark.parametrize(("kind", "camouflage"), list(PINNED))
 def test_default_worlds_are_content_identical(kind: str, camouflage: float, tmp_path: Path):
     p = SynthParams(kind=kind, num_sequences=2, test_sequences=1, frames_per_sequence=2, future_seconds=3.0,
                     image_size=(96, 64), lidar_beams=16, lidar_azimuth_steps=256, camera_max_range=25.0,
                     lidar_max_range=25.0, camouflage=camouflage)
-    got = _content_digests(generate(p, tmp_path / "w", workers=1, progress=False))
-    want = PINNED[kind, camouflage]
+    root = generate(p, tmp_path / "w", workers=1, progress=False)
+    got, want = _content_digests(root), {k: v for k, v in PINNED[kind, camouflage].items() if k not in FLOAT_GROUPS}
     changed = sorted(k for k in want.keys() | got.keys() if want.get(k) != got.get(k))
+    sums, want_sums = _float_summaries(root), PINNED_FLOATS[kind, camouflage]
+    if len(sums["calib.yaml"]) != len(CALIB_NUMBERS) or not np.allclose(sums["calib.yaml"], CALIB_NUMBERS, rtol=1e-9, atol=1e-12):
+        changed.append("calib.yaml")
+    if sums["lidar"][0] != want_sums["lidar"][0] or not np.allclose(sums["lidar"][1:], want_sums["lidar"][1:], rtol=0, atol=5e-3):
+        changed.append("lidar")
     assert not changed, f"the {kind} world (camouflage {camouflage}) changed in: {', '.join(changed)}"
 
 
