@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -75,6 +76,17 @@ def write_folder_drive(root: Path, *, seqs=("s0", "s1"), n_frames: int = 5, W: i
             lab = np.where(pts[:, 2] > -0.9, 2, 1).astype("<u4")
             lab.tofile(d / "point_classes" / f"{f}.label")
     return root
+
+
+def pytest_sessionfinish(session, exitstatus):
+    """Under the mutation run (``TRAV_MUTATION_CLEAN_TMP=1``, set by ``bench/mutation.py``):
+    remove this session's ``tmp_path`` root when it ends. mutmut runs one pytest session per
+    mutant, some of them writing hundreds of MB of test drives, and pytest's own cleanup (it
+    keeps the last three roots) did not keep up with mutmut's children: the disk filled twice."""
+    if os.environ.get("TRAV_MUTATION_CLEAN_TMP") == "1":
+        factory = getattr(session.config, "_tmp_path_factory", None)
+        if factory is not None and factory._basetemp is not None:
+            shutil.rmtree(factory._basetemp, ignore_errors=True)
 
 
 @pytest.fixture
