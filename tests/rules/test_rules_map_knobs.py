@@ -12,12 +12,12 @@ count reaches ``min_baseline_cells``.
 from __future__ import annotations
 
 import inspect
-from pathlib import Path
 
 import numpy as np
 import pytest
-from omegaconf import OmegaConf
+import yaml
 
+from tests.rules.test_rules_defaults import CONF, _literal
 from trav.deploy.mapping import TraversabilityMap
 
 RES = 0.1
@@ -166,17 +166,13 @@ def test_driven_and_footprint_baselines_are_the_plain_percentile():
 # -- the constructor's defaults are conf/config.yaml's map.grid
 
 def test_map_defaults_are_confs():
-    root = Path(__file__).resolve().parents[2]
-    grid = OmegaConf.load(root / "conf" / "config.yaml").map.grid
+    grid = yaml.safe_load((CONF / "config.yaml").read_text())["map"]["grid"]
     params = inspect.signature(TraversabilityMap).parameters
     checked = 0
     for name, p in params.items():
         if name not in grid or p.default is inspect.Parameter.empty:
             continue
-        raw = OmegaConf.to_container(grid, resolve=False)[name]
-        if isinstance(raw, str) and raw.startswith("${oc.select:"):
-            raw = raw.rsplit(",", 1)[1].rstrip("}")  # the fallback the interpolation gives
-            raw = type(p.default)(raw) if not isinstance(p.default, str) else raw
+        raw = _literal(grid[name])  # an oc.select entry: the fallback it gives without a dataset
         assert raw == p.default, f"map.grid.{name}: conf {raw!r}, TraversabilityMap {p.default!r}"
         checked += 1
     assert checked >= 20
