@@ -137,6 +137,11 @@ def test_tall_grass_is_traversable_flat_for_the_camera_high_for_the_lidar():
     assert (p.class_map()(np.array([CLS["tall_grass"]])) == 1).all()
 
 
+#: groups whose floats differ in the last digit between machines with the same packages (the
+#: camera extrinsic's cos/sin, the scan's ray casting): compared by value (`_float_summaries`)
+FLOAT_GROUPS = ("calib.yaml", "lidar")
+
+
 def _content_digests(root: Path) -> dict[str, str]:
     """{group: sha256[:16]} of a written world's content, one group per kind of file (the
     path with the sequence folder dropped: ``images``, ``lidar``, ``poses.txt``, ...), over
@@ -151,22 +156,17 @@ def _content_digests(root: Path) -> dict[str, str]:
             continue
         rel = f.relative_to(root)
         key = rel.parts[1] if len(rel.parts) > 1 else rel.parts[0]
+        if key in FLOAT_GROUPS:  # compared by value (_float_summaries), not hashed
+            continue
         h = groups.setdefault(key, hashlib.sha256())
         h.update(str(rel).encode())
-        if key in FLOAT_GROUPS:  # summarised by value in _float_summaries, not hashed
-            continue
         if f.suffix == ".png":
             a = cv2.imread(str(f), cv2.IMREAD_UNCHANGED)
             h.update(f"{a.shape}{a.dtype}".encode())
             h.update(np.ascontiguousarray(a).tobytes())
         else:
             h.update(f.read_bytes())
-    return {k: h.hexdigest()[:16] for k, h in groups.items() if k not in FLOAT_GROUPS}
-
-
-#: groups whose floats differ in the last digit between machines with the same packages (the
-#: camera extrinsic's cos/sin, the scan's ray casting): compared by value (`_float_summaries`)
-FLOAT_GROUPS = ("calib.yaml", "lidar")
+    return {k: h.hexdigest()[:16] for k, h in groups.items()}
 
 
 def _float_summaries(root: Path) -> dict[str, list[float]]:
@@ -197,7 +197,6 @@ def _float_summaries(root: Path) -> dict[str, list[float]]:
     a = np.concatenate(scans)
     w = np.random.default_rng(0).standard_normal((8, len(a)))
     return {"calib.yaml": calib, "lidar": [float(len(a)), *map(float, w @ a)]}
-
 
 
 # The content of four tiny worlds per kind of file (see `_content_digests`), as written by the
@@ -259,14 +258,15 @@ PINNED = {
     },
 }
 
-# calib.yaml and lidar by value (`_float_summaries`), since 2026-12-22: their hashes differed
+# calib.yaml (CALIB_NUMBERS) and the scans (PINNED_SCANS: count and projections) by value
+# (`_float_summaries`), since 2026-12-22: their hashes differed
 # between two machines with the same packages and unchanged generator code (see above), so a
 # pinned hash failed on one of them. Pinned on an AMD EPYC machine with the packages above.
-PINNED_FLOATS = {
-    ('offroad', 0.0): {"lidar": [37900.0, 63.60718246824324, -253.49848226706536, 1036.7388533876394, 810.0421109605219, 96.33190601727837, 211.44763762563534, 778.4188672616177, 177.3791806586335]},
-    ('urban', 0.0): {"lidar": [50096.0, 2638.8498566159965, -1629.1059663605681, 1396.4973604429665, -2043.1407568000848, -53.595413695091914, -137.0941313459109, 872.9791697637045, -2201.4681490800526]},
-    ('campus', 0.0): {"lidar": [40564.0, -902.8929825802796, 249.88484015845964, -1463.0812252642775, 1287.6505390335108, -584.8095464828498, -1309.0976339618576, -155.13685445944628, 648.0246840844211]},
-    ('offroad', 60.0): {"lidar": [37984.0, -829.7068609790583, -81.78070387357155, -13.859069150372093, 846.2242479038497, 447.18229861794435, 1331.9798254418504, 417.3933884176709, -257.67747959798214]},
+PINNED_SCANS = {
+    ('offroad', 0.0): [37900.0, 63.60718246824324, -253.49848226706536, 1036.7388533876394, 810.0421109605219, 96.33190601727837, 211.44763762563534, 778.4188672616177, 177.3791806586335],
+    ('urban', 0.0): [50096.0, 2638.8498566159965, -1629.1059663605681, 1396.4973604429665, -2043.1407568000848, -53.595413695091914, -137.0941313459109, 872.9791697637045, -2201.4681490800526],
+    ('campus', 0.0): [40564.0, -902.8929825802796, 249.88484015845964, -1463.0812252642775, 1287.6505390335108, -584.8095464828498, -1309.0976339618576, -155.13685445944628, 648.0246840844211],
+    ('offroad', 60.0): [37984.0, -829.7068609790583, -81.78070387357155, -13.859069150372093, 846.2242479038497, 447.18229861794435, 1331.9798254418504, 417.3933884176709, -257.67747959798214],
 }
 # every world's camera: the numbers of its two calib.yaml files
 CALIB_NUMBERS = [57.20417244452209, 0.0, 47.5, 0.0, 57.20417244452209, 31.5, 0.0, 0.0, 1.0, 0.0, -1.0, 0.0, 0.0, -0.17364817766693033, -0.0, -0.984807753012208, -0.2693950992536228, 0.984807753012208, 0.0, -0.17364817766693033, -0.1998156162519103, 0.0, 0.0, 0.0, 1.0, 96.0, 64.0, 1.0, 57.20417244452209, 0.0, 47.5, 0.0, 57.20417244452209, 31.5, 0.0, 0.0, 1.0, 0.0, -1.0, 0.0, 0.0, -0.17364817766693033, -0.0, -0.984807753012208, -0.2693950992536228, 0.984807753012208, 0.0, -0.17364817766693033, -0.1998156162519103, 0.0, 0.0, 0.0, 1.0, 96.0, 64.0, 1.0]
@@ -278,12 +278,12 @@ def test_default_worlds_are_content_identical(kind: str, camouflage: float, tmp_
                     image_size=(96, 64), lidar_beams=16, lidar_azimuth_steps=256, camera_max_range=25.0,
                     lidar_max_range=25.0, camouflage=camouflage)
     root = generate(p, tmp_path / "w", workers=1, progress=False)
-    got, want = _content_digests(root), {k: v for k, v in PINNED[kind, camouflage].items() if k not in FLOAT_GROUPS}
+    got, want = _content_digests(root), PINNED[kind, camouflage]
     changed = sorted(k for k in want.keys() | got.keys() if want.get(k) != got.get(k))
-    sums, want_sums = _float_summaries(root), PINNED_FLOATS[kind, camouflage]
+    sums, scans = _float_summaries(root), PINNED_SCANS[kind, camouflage]
     if len(sums["calib.yaml"]) != len(CALIB_NUMBERS) or not np.allclose(sums["calib.yaml"], CALIB_NUMBERS, rtol=1e-9, atol=1e-12):
         changed.append("calib.yaml")
-    if sums["lidar"][0] != want_sums["lidar"][0] or not np.allclose(sums["lidar"][1:], want_sums["lidar"][1:], rtol=0, atol=5e-3):
+    if sums["lidar"][0] != scans[0] or not np.allclose(sums["lidar"][1:], scans[1:], rtol=0, atol=5e-3):
         changed.append("lidar")
     assert not changed, f"the {kind} world (camouflage {camouflage}) changed in: {', '.join(changed)}"
 
