@@ -213,9 +213,10 @@ def run_mutmut(modules: list[str], max_children: int, together: bool = False,
         # And the disk filled up once more (2026-12-22) with that root in place: pytest's cleanup
         # (it keeps the last three roots) did not keep up, and a mutant's session writes up to
         # ~700 MB (tests/test_cli_errors.py's drives); so each session now removes its own root
-        # when it ends (tests/conftest.py, TRAV_MUTATION_CLEAN_TMP). Also, no file mutmut or a mutant writes may pass
-        # FILE_SIZE_LIMIT (RLIMIT_FSIZE: the writer gets SIGXFSZ, which mutmut counts as a kill),
-        # and the run stops, naming the root, when less than MIN_FREE_BYTES of disk are left.
+        # when it ends (tests/conftest.py, TRAV_MUTATION_CLEAN_TMP). Also, no file mutmut or a
+        # mutant writes may pass FILE_SIZE_LIMIT (RLIMIT_FSIZE: the writer gets SIGXFSZ, which
+        # mutmut counts as a kill), and the run stops, naming the root, when less than
+        # MIN_FREE_BYTES of disk are left.
         root = Path(tempfile.mkdtemp(prefix="trav-mutation-pytest-"))
         try:
             proc = subprocess.Popen([sys.executable, "-m", "mutmut", "run", "--max-children", str(max_children),
