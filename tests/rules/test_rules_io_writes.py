@@ -52,6 +52,7 @@ def test_write_png_with_rgb_takes_three_channels_only(tmp_path, shape):
     (np.arange(12, dtype=np.uint8).reshape(3, 4), False),
     (np.arange(12, dtype=np.uint16).reshape(3, 4) * 5000, False),
     (np.arange(36, dtype=np.uint8).reshape(3, 4, 3), True),
+    (np.arange(36, dtype=np.uint8).reshape(3, 4, 3), False),  # BGR, written as it is
     (np.arange(48, dtype=np.uint8).reshape(3, 4, 4), False),
 ])
 def test_write_png_round_trips_what_it_takes(tmp_path, array, rgb):
@@ -98,3 +99,31 @@ def test_remove_stale_tmp_removes_and_counts_the_old_ones_only(tmp_path, monkeyp
     assert remove_stale_tmp(tmp_path) == 0
     assert remove_stale_tmp(tmp_path, older_than_s=599.0) == 2  # young and edge
     assert other.exists()
+
+
+@pytest.mark.skipif(not os.path.isfile("/proc/self/status"), reason="reads Linux's /proc")
+def test_current_umask_is_read_without_changing_it(monkeypatch):
+    """On Linux the mask comes from /proc: setting and restoring it (the fallback) would change
+    it for an instant under every other thread's file creation (a label store's writer pool)."""
+    prev = os.umask(0o027)
+    try:
+        def set_umask(mask):
+            raise AssertionError("os.umask called: the mask changed for an instant")
+        monkeypatch.setattr(trav.io.os, "umask", set_umask)
+        assert trav.io.current_umask() == 0o027
+    finally:
+        monkeypatch.undo()
+        os.umask(prev)
+
+
+def test_current_umask_falls_back_to_set_and_restore(monkeypatch):
+    prev = os.umask(0o027)
+    try:
+        def unreadable(self, *a, **k):
+            raise PermissionError("no /proc here")
+        monkeypatch.setattr(trav.io.Path, "read_text", unreadable)
+        assert trav.io.current_umask() == 0o027
+        assert os.umask(0o027) == 0o027  # restored
+    finally:
+        monkeypatch.undo()
+        os.umask(prev)
