@@ -127,3 +127,30 @@ def test_current_umask_falls_back_to_set_and_restore(monkeypatch):
     finally:
         monkeypatch.undo()
         os.umask(prev)
+
+
+def test_atomic_write_goes_through_a_dot_tmp_file_beside_the_target(tmp_path, monkeypatch):
+    """The temporary lies in the target's folder (a rename across file systems, /tmp on tmpfs,
+    fails with EXDEV) and is named ``.<name>.*.tmp``, the pattern ``remove_stale_tmp`` removes
+    after a killed write."""
+    seen = []
+    real_replace = os.replace
+    monkeypatch.setattr(trav.io.os, "replace", lambda a, b: (seen.append((a, b)), real_replace(a, b))[1])
+    target = tmp_path / "sub" / "x.bin"
+    trav.io.atomic_write_bytes(target, b"abc")
+    src, dst = (os.fspath(p) for p in seen[-1])
+    assert dst == str(target) and target.read_bytes() == b"abc"
+    assert os.path.dirname(src) == str(target.parent)
+    name = os.path.basename(src)
+    assert name.startswith(".x.bin.") and name.endswith(".tmp") and len(name) > len(".x.bin..tmp")
+    assert not os.path.exists(src)
+    assert sorted(p.name for p in target.parent.iterdir()) == ["x.bin"]
+
+
+def test_atomic_write_that_fails_leaves_no_tmp_and_no_target(tmp_path, monkeypatch):
+    def full(fd):
+        raise OSError(28, "No space left on device")
+    monkeypatch.setattr(trav.io.os, "fsync", full)
+    with pytest.raises(OSError):
+        trav.io.atomic_write_bytes(tmp_path / "x.bin", b"abc")
+    assert list(tmp_path.iterdir()) == []
