@@ -136,6 +136,14 @@ def print_report(modules: list[str]) -> None:
               f"{100 * tot['killed'] / max(1, done):.1f}% |")
         print(f"\nscore counting the equivalent survivors as harmless: "
               f"{100 * (tot['killed'] + tot['equivalent']) / max(1, done):.1f}%")
+    if FIRST_PASS_RECORD.is_file():
+        import json
+
+        first = [k for k in json.loads(FIRST_PASS_RECORD.read_text())
+                 if k.split("__mutmut_")[0].rsplit(".x", 1)[0] in modules]
+        if first:
+            print(f"(of the kills, {len(first)} by a first pass with the modules' own tests: "
+                  f"{FIRST_PASS_RECORD.relative_to(REPO)} names them and the tests)")
     print("\nSurvivors (`python -m mutmut show NAME` prints the diff):")
     for _mod, m, kind in listing:
         print(f"  {m}  [{kind}]" + (f"  {eq[m]}" if kind == "equivalent" else ""))
@@ -205,37 +213,209 @@ def run_mutmut(modules: list[str], max_children: int, together: bool = False,
     for group in groups:
         todo = [n for mod in group for n in names(mod)]
         print(f"== mutmut: {', '.join(group)}: {len(todo)} mutants to check", file=sys.stderr, flush=True)
-        if not todo:
+        if todo:
+            _mutmut_run(REPO, todo, max_children)
+
+
+def _mutmut_run(cwd: Path, todo: list[str], max_children: int) -> None:
+    """``mutmut run`` of the named mutants in ``cwd`` (a repository root with mutants/), with
+    the disk guards below."""
+    # every mutant's pytest makes its own basetemp, and pytest's cleanup of old ones does not
+    # keep up with mutmut's children: a run of a few hundred mutants filled this machine's
+    # disk (2026-12-18). Their tmp dirs go under one root, removed when mutmut is done.
+    # And the disk filled up once more (2026-12-22) with that root in place: pytest's cleanup
+    # (it keeps the last three roots) did not keep up, and a mutant's session writes up to
+    # ~700 MB (tests/test_cli_errors.py's drives); so each session now removes its own root
+    # when it ends (tests/conftest.py, TRAV_MUTATION_CLEAN_TMP). Also, no file mutmut or a
+    # mutant writes may pass FILE_SIZE_LIMIT (RLIMIT_FSIZE: the writer gets SIGXFSZ, which
+    # mutmut counts as a kill), and the run stops, naming the root, when less than
+    # MIN_FREE_BYTES of disk are left.
+    root = Path(tempfile.mkdtemp(prefix="trav-mutation-pytest-"))
+    try:
+        proc = subprocess.Popen([sys.executable, "-m", "mutmut", "run", "--max-children", str(max_children),
+                                 *todo], cwd=cwd, env={**_env(), "PYTEST_DEBUG_TEMPROOT": str(root),
+                                                       "TRAV_MUTATION_CLEAN_TMP": "1"},
+                                stdout=sys.stderr, preexec_fn=_limit_file_size, start_new_session=True)
+        while proc.poll() is None:
+            try:
+                proc.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                free = shutil.disk_usage(root).free
+                if free < MIN_FREE_BYTES:
+                    print(f"bench/mutation.py: only {free / 2**30:.1f} GiB of disk left "
+                          f"({_du(root) / 2**30:.1f} GiB of it under {root}); stopping mutmut "
+                          "before its records are truncated", file=sys.stderr, flush=True)
+                    os.killpg(proc.pid, signal.SIGTERM)  # mutmut and its fork server's children
+                    proc.wait()
+    finally:
+        shutil.rmtree(root, ignore_errors=True)
+
+
+# -- order check: a test that passes alone but fails after another is a false kill ---------
+
+def order_check(modules: list[str]) -> int:
+    """Run, with no mutant, the tests that reach the modules' functions in the order mutmut
+    runs them for a mutant: by mutmut's recorded duration, each file's tests together (a
+    module-scoped fixture is shared as in one mutant's run). Returns pytest's exit code.
+
+    mutmut runs a mutant's tests shortest first and counts any failure as a kill, and its clean
+    run keeps the files' own order, so a test that changes shared state (a module-scoped
+    network moved to the ``meta`` device in place, 2026-12-22) fails the ones after it for
+    *every* mutant: all 276 of predictor.py's mutants were "killed" that way. Durations come
+    from mutants/mutmut-stats.json; tests it does not know yet run last in each file."""
+    import json
+
+    stats = REPO / "mutants" / "mutmut-stats.json"
+    if not stats.is_file():
+        print("order check: no mutants/mutmut-stats.json yet (mutmut's first run writes it); skipped",
+              file=sys.stderr)
+        return 0
+    data = json.loads(stats.read_text())
+    dur, by_fn = data["duration_by_test"], data["tests_by_mangled_function_name"]
+    tests = {t for fn, ts in by_fn.items() if fn.split("__mutmut_")[0].rsplit(".x", 1)[0] in modules
+             for t in ts}
+    tests = sorted((t for t in tests if (REPO / t.split("::")[0]).is_file()),
+                   key=lambda t: (t.split("::")[0], dur.get(t, float("inf"))))
+    print(f"== order check: {len(tests)} tests in mutmut's order, no mutant", file=sys.stderr, flush=True)
+    if not tests:
+        return 0
+    with tempfile.TemporaryDirectory(prefix="trav-order-check-") as tmp:
+        return subprocess.call([sys.executable, "-m", "pytest", "-q", "-rf", "-p", "no:cacheprovider",
+                                "-p", "no:randomly", "--basetemp", tmp, *tests], cwd=REPO, env=_env(),
+                               stdout=sys.stderr)
+
+
+def reset_results(modules: list[str]) -> None:
+    """Set every verdict of the modules in mutants/ back to "not checked" (after a false-kill
+    cause is fixed: the order check above), so that the next run checks them again."""
+    import json
+
+    for mod in modules:
+        path = REPO / "mutants" / (mod.replace(".", "/") + ".py.meta")
+        if path.is_file():
+            data = json.loads(path.read_text())
+            data["exit_code_by_key"] = dict.fromkeys(data["exit_code_by_key"])
+            path.write_text(json.dumps(data))
+            print(f"reset: {mod}: {len(data['exit_code_by_key'])} mutants not checked", file=sys.stderr)
+
+
+# -- first pass: the module's own fast tests, then the full selection for what survives --------
+
+#: the first pass's own copy of the repository and its mutmut cache (kept: a rerun goes on)
+FIRST_PASS_DIR = REPO / "mutants-first-pass"
+#: which kills in mutants/ came from a first pass, and with which tests
+FIRST_PASS_RECORD = REPO / "mutants" / "first-pass.json"
+
+
+def _set_toml_array(text: str, key: str, values: list[str]) -> str:
+    """``text`` with the array value of the top-level-style line ``key = [...]`` (its first
+    occurrence at a line start, possibly spanning lines with comments) replaced by ``values``."""
+    import json
+    import re
+
+    m = re.search(rf"^{re.escape(key)}\s*=\s*\[", text, re.M)
+    if m is None:
+        raise SystemExit(f"bench/mutation.py: no `{key} = [` line in pyproject.toml's [tool.mutmut]")
+    i, depth, quote = m.end(), 1, ""
+    while depth:
+        c = text[i]
+        if quote:
+            if c == "\\":
+                i += 1
+            elif c == quote:
+                quote = ""
+        elif c in "\"'":
+            quote = c
+        elif c == "#":
+            i = text.index("\n", i) - 1
+        elif c == "[":
+            depth += 1
+        elif c == "]":
+            depth -= 1
+        i += 1
+    return text[:m.start()] + f"{key} = {json.dumps(values)}" + text[i:]
+
+
+def merge_first_pass(main: dict, first: dict) -> list[str]:
+    """Copy the first pass's kills into mutmut's record of a module (``main``, its
+    ``*.py.meta`` as a dict, changed in place) and return their names: only a real kill
+    (exit code 1: a test failed; not a timeout, a crash or pytest's internal error), only a
+    mutant ``main`` has not checked, and only in a function whose source hash is the same in
+    both records (else the first pass checked other code)."""
+    same = {f for f, h in main["hash_by_function_name"].items()
+            if first["hash_by_function_name"].get(f) == h}
+    merged = [k for k, code in first["exit_code_by_key"].items()
+              if code == 1 and k in main["exit_code_by_key"] and main["exit_code_by_key"][k] is None
+              and k.rsplit(".", 1)[-1].split("__mutmut_")[0] in same]
+    for k in merged:
+        main["exit_code_by_key"][k] = 1
+    return merged
+
+
+def run_first_pass(modules: list[str], tests: list[str], max_children: int) -> None:
+    """Check the modules' unchecked mutants against ``tests`` only (say, their own unit tests,
+    a second or so) in a copy of the repository (FIRST_PASS_DIR, its own mutmut cache), and
+    record each mutant those tests kill as killed in mutants/ (FIRST_PASS_RECORD lists them and
+    the tests). The full run that follows then checks only what the first pass left: the
+    survivors, which are what cost the full selection's every test (tens of seconds each for
+    the map and the folder reader, reached by the end-to-end map and predict tests). A
+    first-pass kill is a real kill (a test of the suite fails with the mutant); a function
+    whose source differs between the copy and mutants/ is not merged."""
+    import json
+
+    import tomllib
+
+    missing = [t for t in tests if not (REPO / t.split("::")[0]).exists()]
+    if missing:
+        raise SystemExit(f"--first-pass {missing[0]}: no such test file or folder")
+    FIRST_PASS_DIR.mkdir(exist_ok=True)
+    ignore = shutil.ignore_patterns("__pycache__", "*.pyc", "mutants", "mutants-first-pass", ".pytest_cache")
+    for item in COPY:
+        src = REPO / item
+        if src.is_dir():
+            shutil.copytree(src, FIRST_PASS_DIR / item, ignore=ignore, dirs_exist_ok=True)
+        elif src.is_file():
+            shutil.copy2(src, FIRST_PASS_DIR / item)
+    files = [m.replace(".", "/") + ".py" for m in modules]
+    text = (REPO / "pyproject.toml").read_text()
+    text = _set_toml_array(text, "only_mutate", files)
+    # the full selection's --deselect pairs stay (e.g. a grep of trav's source that fails by
+    # construction in mutmut's copy)
+    sel = tomllib.loads(text)["tool"]["mutmut"]["pytest_add_cli_args_test_selection"]
+    deselect = [a for i, a in enumerate(sel) if a == "--deselect" or i and sel[i - 1] == "--deselect"]
+    text = _set_toml_array(text, "pytest_add_cli_args_test_selection", tests + deselect)
+    cfg = tomllib.loads(text)["tool"]["mutmut"]
+    assert cfg["only_mutate"] == files and cfg["pytest_add_cli_args_test_selection"] == tests + deselect
+    (FIRST_PASS_DIR / "pyproject.toml").write_text(text)
+
+    def meta(root: Path, mod: str) -> tuple[Path, dict | None]:
+        path = root / "mutants" / (mod.replace(".", "/") + ".py.meta")
+        return path, (json.loads(path.read_text()) if path.is_file() else None)
+
+    todo = []
+    for mod in modules:
+        data, (_p, first) = _meta(mod), meta(FIRST_PASS_DIR, mod)
+        done = {k for k, code in first["exit_code_by_key"].items() if code is not None} if first else set()
+        todo += ([k for k, code in data["exit_code_by_key"].items() if code is None and k not in done]
+                 if data else [f"{mod}.*"])
+    print(f"== first pass ({len(tests)} test paths): {len(todo)} mutants to check",
+          file=sys.stderr, flush=True)
+    if todo:
+        _mutmut_run(FIRST_PASS_DIR, todo, max_children)
+    record = json.loads(FIRST_PASS_RECORD.read_text()) if FIRST_PASS_RECORD.is_file() else {}
+    for mod in modules:
+        (main_path, main), (_p, first) = meta(REPO, mod), meta(FIRST_PASS_DIR, mod)
+        if main is None or first is None:
+            print(f"first pass: {mod}: no mutmut record in mutants/ yet (a plain run makes it); "
+                  "nothing merged", file=sys.stderr)
             continue
-        # every mutant's pytest makes its own basetemp, and pytest's cleanup of old ones does not
-        # keep up with mutmut's children: a run of a few hundred mutants filled this machine's
-        # disk (2026-12-18). Their tmp dirs go under one root, removed when mutmut is done.
-        # And the disk filled up once more (2026-12-22) with that root in place: pytest's cleanup
-        # (it keeps the last three roots) did not keep up, and a mutant's session writes up to
-        # ~700 MB (tests/test_cli_errors.py's drives); so each session now removes its own root
-        # when it ends (tests/conftest.py, TRAV_MUTATION_CLEAN_TMP). Also, no file mutmut or a
-        # mutant writes may pass FILE_SIZE_LIMIT (RLIMIT_FSIZE: the writer gets SIGXFSZ, which
-        # mutmut counts as a kill), and the run stops, naming the root, when less than
-        # MIN_FREE_BYTES of disk are left.
-        root = Path(tempfile.mkdtemp(prefix="trav-mutation-pytest-"))
-        try:
-            proc = subprocess.Popen([sys.executable, "-m", "mutmut", "run", "--max-children", str(max_children),
-                                     *todo], cwd=REPO, env={**_env(), "PYTEST_DEBUG_TEMPROOT": str(root),
-                                                                  "TRAV_MUTATION_CLEAN_TMP": "1"},
-                                    stdout=sys.stderr, preexec_fn=_limit_file_size, start_new_session=True)
-            while proc.poll() is None:
-                try:
-                    proc.wait(timeout=10)
-                except subprocess.TimeoutExpired:
-                    free = shutil.disk_usage(root).free
-                    if free < MIN_FREE_BYTES:
-                        print(f"bench/mutation.py: only {free / 2**30:.1f} GiB of disk left "
-                              f"({_du(root) / 2**30:.1f} GiB of it under {root}); stopping mutmut "
-                              "before its records are truncated", file=sys.stderr, flush=True)
-                        os.killpg(proc.pid, signal.SIGTERM)  # mutmut and its fork server's children
-                        proc.wait()
-        finally:
-            shutil.rmtree(root, ignore_errors=True)
+        merged = merge_first_pass(main, first)
+        record.update({k: tests for k in merged})
+        main_path.write_text(json.dumps(main))
+        left = sum(code is None for code in main["exit_code_by_key"].values())
+        print(f"first pass: {mod}: {len(merged)} killed by the first pass; {left} left for the "
+              "full selection", file=sys.stderr, flush=True)
+    FIRST_PASS_RECORD.write_text(json.dumps(record, indent=0, sort_keys=True))
 
 
 # -- planted bugs --------------------------------------------------------------------------
@@ -304,6 +484,16 @@ def main() -> int:
                     help="like --recheck, but leave out the survivors listed as equivalent")
     ap.add_argument("--together", action="store_true",
                     help="one mutmut run over all the chosen modules (saves a clean run per module)")
+    ap.add_argument("--first-pass", action="append", default=[], metavar="TESTS",
+                    help="first check the unchecked mutants against only these test files or folders "
+                         "(repeatable; in a copy, mutants-first-pass/), then the full selection for "
+                         "what they leave")
+    ap.add_argument("--order-check", action="store_true",
+                    help="only run the modules' tests in mutmut's order with no mutant (a failure "
+                         "there makes false kills); a run does this first unless --no-order-check")
+    ap.add_argument("--no-order-check", action="store_true", help="skip the order check before a run")
+    ap.add_argument("--reset", action="store_true",
+                    help="set the modules' verdicts back to not checked (after fixing a false-kill cause)")
     ap.add_argument("--timeouts", action="store_true",
                     help="rerun the chosen modules' timeouts only, with one child (a timeout is no verdict)")
     args = ap.parse_args()
@@ -320,6 +510,16 @@ def main() -> int:
             raise SystemExit(f"--module {unknown[0]}: not among [tool.mutmut] only_mutate in "
                              f"pyproject.toml; choose from {', '.join(modules)}")
         modules = wanted
+    if args.order_check:
+        return order_check(modules)
+    if args.reset:
+        reset_results(modules)
+    if not args.report and not args.no_order_check and order_check(modules) != 0:
+        raise SystemExit("bench/mutation.py: the modules' tests fail in mutmut's order with no mutant "
+                         "(above): every mutant those tests reach would count as killed; fix the "
+                         "test's shared state, then rerun with --reset")
+    if args.first_pass and not args.report:
+        run_first_pass(modules, args.first_pass, args.max_children)
     if not args.report:
         run_mutmut(modules, 1 if args.timeouts else args.max_children, args.together or args.timeouts,
                    args.recheck or args.new_only, args.new_only, args.timeouts)

@@ -104,7 +104,9 @@ def test_the_staging_buffers_are_filled_in_place(model):
     p(image2, pts, calib)
     assert p._buf["small"] is small  # the same array, refilled
     np.testing.assert_array_equal(small, cv2.resize(image2, NET, interpolation=cv2.INTER_AREA))
-    m = Predictor(model, NET, device="meta")
+    # a network of its own: Module.to() moves in place, and the module-scoped `model` on the
+    # meta device (no data) fails every later test that runs it (mutmut runs them by duration)
+    m = Predictor(build_network(tiny_cfg("dual_stream")), NET, device="meta")
     _, buf = m._buffers(cam(128, 96))
     assert buf["image"].device.type == "meta" and buf["lidar"].device.type == "meta"
     assert buf["image"].shape == (1, 3, 64, 96) and buf["lidar"].shape == (1, 5, 64, 96)
