@@ -301,8 +301,9 @@ def reset_results(modules: list[str]) -> None:
 
 # -- first pass: the module's own fast tests, then the full selection for what survives --------
 
-#: the first pass's own copy of the repository and its mutmut cache (kept: a rerun goes on)
-FIRST_PASS_DIR = REPO / "mutants-first-pass"
+#: the first passes' own copies of the repository and their mutmut caches, one per module set
+#: (kept: a rerun goes on)
+FIRST_PASS_ROOT = REPO / "mutants-first-pass"
 #: which kills in mutants/ came from a first pass, and with which tests
 FIRST_PASS_RECORD = REPO / "mutants" / "first-pass.json"
 
@@ -354,7 +355,7 @@ def merge_first_pass(main: dict, first: dict) -> list[str]:
 
 def run_first_pass(modules: list[str], tests: list[str], max_children: int) -> None:
     """Check the modules' unchecked mutants against ``tests`` only (say, their own unit tests,
-    a second or so) in a copy of the repository (FIRST_PASS_DIR, its own mutmut cache), and
+    a second or so) in a copy of the repository (under FIRST_PASS_ROOT, its own mutmut cache), and
     record each mutant those tests kill as killed in mutants/ (FIRST_PASS_RECORD lists them and
     the tests). The full run that follows then checks only what the first pass left: the
     survivors, which are what cost the full selection's every test (tens of seconds each for
@@ -368,7 +369,8 @@ def run_first_pass(modules: list[str], tests: list[str], max_children: int) -> N
     missing = [t for t in tests if not (REPO / t.split("::")[0]).exists()]
     if missing:
         raise SystemExit(f"--first-pass {missing[0]}: no such test file or folder")
-    FIRST_PASS_DIR.mkdir(exist_ok=True)
+    FIRST_PASS_DIR = FIRST_PASS_ROOT / "+".join(m.rsplit(".", 1)[-1] for m in modules)
+    FIRST_PASS_DIR.mkdir(parents=True, exist_ok=True)
     ignore = shutil.ignore_patterns("__pycache__", "*.pyc", "mutants", "mutants-first-pass", ".pytest_cache")
     for item in COPY:
         src = REPO / item
@@ -486,7 +488,7 @@ def main() -> int:
                     help="one mutmut run over all the chosen modules (saves a clean run per module)")
     ap.add_argument("--first-pass", action="append", default=[], metavar="TESTS",
                     help="first check the unchecked mutants against only these test files or folders "
-                         "(repeatable; in a copy, mutants-first-pass/), then the full selection for "
+                         "(repeatable; in a copy under mutants-first-pass/), then the full selection for "
                          "what they leave")
     ap.add_argument("--order-check", action="store_true",
                     help="only run the modules' tests in mutmut's order with no mutant (a failure "
