@@ -253,7 +253,7 @@ def _mutmut_run(cwd: Path, todo: list[str], max_children: int) -> None:
 
 # -- order check: a test that passes alone but fails after another is a false kill ---------
 
-def order_check(modules: list[str]) -> int:
+def order_check(modules: list[str], root: Path = REPO) -> int:
     """Run, with no mutant, the tests that reach the modules' functions in the order mutmut
     runs them for a mutant: by mutmut's recorded duration, each file's tests together (a
     module-scoped fixture is shared as in one mutant's run). Returns pytest's exit code.
@@ -265,23 +265,23 @@ def order_check(modules: list[str]) -> int:
     from mutants/mutmut-stats.json; tests it does not know yet run last in each file."""
     import json
 
-    stats = REPO / "mutants" / "mutmut-stats.json"
+    stats = root / "mutants" / "mutmut-stats.json"
     if not stats.is_file():
-        print("order check: no mutants/mutmut-stats.json yet (mutmut's first run writes it); skipped",
+        print(f"order check: no {stats.relative_to(REPO)} yet (mutmut's first run writes it); skipped",
               file=sys.stderr)
         return 0
     data = json.loads(stats.read_text())
     dur, by_fn = data["duration_by_test"], data["tests_by_mangled_function_name"]
     tests = {t for fn, ts in by_fn.items() if fn.split("__mutmut_")[0].rsplit(".x", 1)[0] in modules
              for t in ts}
-    tests = sorted((t for t in tests if (REPO / t.split("::")[0]).is_file()),
+    tests = sorted((t for t in tests if (root / t.split("::")[0]).is_file()),
                    key=lambda t: (t.split("::")[0], dur.get(t, float("inf"))))
     print(f"== order check: {len(tests)} tests in mutmut's order, no mutant", file=sys.stderr, flush=True)
     if not tests:
         return 0
     with tempfile.TemporaryDirectory(prefix="trav-order-check-") as tmp:
         return subprocess.call([sys.executable, "-m", "pytest", "-q", "-rf", "-p", "no:cacheprovider",
-                                "-p", "no:randomly", "--basetemp", tmp, *tests], cwd=REPO, env=_env(),
+                                "-p", "no:randomly", "--basetemp", tmp, *tests], cwd=root, env=_env(),
                                stdout=sys.stderr)
 
 
@@ -353,6 +353,15 @@ def merge_first_pass(main: dict, first: dict) -> list[str]:
     return merged
 
 
+def seed_from_first_pass(first: dict) -> dict:
+    """mutmut's record of a module that mutants/ does not have yet (a fresh machine: mutants/ is
+    not in git), made from the first pass's record with every verdict unchecked, for
+    merge_first_pass to fill. mutmut, finding a record but no mutated file, generates the file
+    and keeps each verdict whose function's hash is unchanged, which is all of them."""
+    return {**first, "exit_code_by_key": dict.fromkeys(first["exit_code_by_key"]),
+            "durations_by_key": {}, "estimated_durations_by_key": {}, "type_check_error_by_key": {}}
+
+
 def run_first_pass(modules: list[str], tests: list[str], max_children: int) -> None:
     """Check the modules' unchecked mutants against ``tests`` only (say, their own unit tests,
     a second or so) in a copy of the repository (under FIRST_PASS_ROOT, its own mutmut cache), and
@@ -404,13 +413,21 @@ def run_first_pass(modules: list[str], tests: list[str], max_children: int) -> N
           file=sys.stderr, flush=True)
     if todo:
         _mutmut_run(FIRST_PASS_DIR, todo, max_children)
+    # the first pass's own order (its stats): a test failing after another would make false kills
+    if order_check(modules, FIRST_PASS_DIR) != 0:
+        raise SystemExit("bench/mutation.py: the first pass's tests fail in mutmut's order with no "
+                         "mutant (above); nothing merged: fix the test's shared state, then remove "
+                         f"{FIRST_PASS_DIR.relative_to(REPO)} and run again")
     record = json.loads(FIRST_PASS_RECORD.read_text()) if FIRST_PASS_RECORD.is_file() else {}
     for mod in modules:
         (main_path, main), (_p, first) = meta(REPO, mod), meta(FIRST_PASS_DIR, mod)
-        if main is None or first is None:
-            print(f"first pass: {mod}: no mutmut record in mutants/ yet (a plain run makes it); "
-                  "nothing merged", file=sys.stderr)
+        if first is None:
+            print(f"first pass: {mod}: the first pass made no record of it; nothing merged",
+                  file=sys.stderr)
             continue
+        if main is None:
+            main = seed_from_first_pass(first)
+            main_path.parent.mkdir(parents=True, exist_ok=True)
         merged = merge_first_pass(main, first)
         record.update({k: tests for k in merged})
         main_path.write_text(json.dumps(main))

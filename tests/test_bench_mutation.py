@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from bench.mutation import _set_toml_array, merge_first_pass
+from bench.mutation import _set_toml_array, merge_first_pass, seed_from_first_pass
 
 PYPROJECT = (Path(__file__).resolve().parents[1] / "pyproject.toml").read_text()
 
@@ -50,3 +50,17 @@ def test_merge_reads_a_method_s_mangled_name():
     k = "trav.deploy.mapping.xǁTraversabilityMapǁ_move_to__mutmut_7"
     main = _meta({k: None}, {"xǁTraversabilityMapǁ_move_to": "h"})
     assert merge_first_pass(main, _meta({k: 1}, {"xǁTraversabilityMapǁ_move_to": "h"})) == [k]
+
+
+def test_a_fresh_machine_s_record_is_seeded_from_the_first_pass_with_only_its_kills():
+    """mutants/ is not in git: on a new machine the first pass's kills must still reach the
+    full run, through a record mutmut keeps (same hashes, its other verdicts unchecked)."""
+    k = "trav.io.x_f__mutmut_"
+    first = _meta({k + "1": 1, k + "2": 0, k + "3": -24, k + "4": None}, {"x_f": "h"})
+    first["durations_by_key"] = {k + "1": 0.5}
+    main = seed_from_first_pass(first)
+    assert main["exit_code_by_key"] == dict.fromkeys(first["exit_code_by_key"])
+    assert merge_first_pass(main, first) == [k + "1"]
+    assert main["exit_code_by_key"] == {k + "1": 1, k + "2": None, k + "3": None, k + "4": None}
+    assert main["hash_by_function_name"] == {"x_f": "h"} and main["durations_by_key"] == {}
+    assert first["exit_code_by_key"][k + "2"] == 0   # the first pass's record is not changed
