@@ -113,13 +113,10 @@ def read_ego_mask(path: Path, image_size: tuple[int, int]) -> np.ndarray:
     return m == 255
 
 
-def read_table(path: Path, what: str) -> list[list[str]]:
-    """Whitespace-separated rows of a text file, comments (#) and blank lines dropped."""
-    return [row for _, row in read_numbered_table(path, what)]
-
-
 def read_numbered_table(path: Path, what: str) -> list[tuple[int, list[str]]]:
-    """Like :func:`read_table`, each row with its 1-based line number in the file."""
+    """Whitespace-separated rows of a text file, comments (#) and blank lines dropped, each
+    row with its 1-based line number in the file; ``what`` names the file in the error when
+    it is missing."""
     if not path.is_file():
         raise DataError(f"{path}: {what} not found")
     rows = []
