@@ -82,3 +82,37 @@ def test_a_non_image_file_between_two_frames_images_is_skipped(tmp_path):
         (tmp_path / name).write_bytes(b"")
     assert {k: p.name for k, p in frame_images(tmp_path).items()} == {
         "000000": "000000.png", "000001": "000001.jpg", "000002": "000002.JPEG"}
+
+
+def test_a_repeated_and_a_backward_stamp_are_named_with_their_lines(tmp_path):
+    # tx differs from t in every row, so a message built from the wrong column shows
+    p = write(tmp_path, "# header", "1.0 5 0 0 0 0 0 1", "2.0 6 0 0 0 0 0 1", "2.0 7 0 0 0 0 0 1")
+    assert error(p) == (f"{p}: line 4: stamp 2.000000 s repeats line 3's 2.000000 s (1 such rows); "
+                        "TUM rows must be sorted by time with no duplicates (sort the file, drop "
+                        "repeated rows)")
+    p = write(tmp_path, "1.0 5 0 0 0 0 0 1", "3.0 6 0 0 0 0 0 1", "2.5 7 0 0 0 0 0 1", "2.0 8 0 0 0 0 0 1")
+    assert error(p) == (f"{p}: line 3: stamp 2.500000 s goes back from line 2's 3.000000 s (2 such rows); "
+                        "TUM rows must be sorted by time with no duplicates (sort the file, drop "
+                        "repeated rows)")
+
+
+def test_only_an_all_zero_quaternion_is_refused(tmp_path):
+    # qx = 1 (a half turn about x) and a quaternion of norm exactly 1e-9 are rotations
+    p = write(tmp_path, "0 0 0 0 1 0 0 0", "1 0 0 0 0 0 0 1e-9")
+    assert np.linalg.norm([0, 0, 0, 1e-9]) == 1e-9
+    traj = read_poses(p, np.zeros(0))
+    np.testing.assert_allclose(traj.poses[0, :3, :3], np.diag([1.0, -1.0, -1.0]), atol=1e-12)
+    np.testing.assert_allclose(traj.poses[1], np.eye(4), atol=1e-12)
+    p = write(tmp_path, "0 0 0 0 0 0 0 1", "1 0 0 0 0 0 0 0", "2 0 0 0 0 0 0 0")
+    assert error(p) == (f"{p}: line 2: quaternion qx qy qz qw is all zeros, not a rotation (2 such rows); "
+                        "write the pose's real orientation (identity: 0 0 0 1)")
+
+
+def test_a_12_column_file_needs_one_pose_per_frame(tmp_path):
+    row = "1 0 0 0 0 1 0 0 0 0 1 0"
+    p = write(tmp_path, row, row)
+    assert error(p, np.array([0.0, 0.1, 0.2])) == (
+        f"{p}: 2 poses for 3 frames; a 12-column poses file needs exactly one row-major 3x4 pose "
+        "per frame (or use the 8-column TUM format with timestamps)")
+    traj = read_poses(write(tmp_path, "1 0 0 0.5 0 1 0 -2 0 0 1 3", row), np.array([0.0, 0.1]))
+    assert traj.poses[0, :3, 3].tolist() == [0.5, -2.0, 3.0] and traj.poses[0, 3].tolist() == [0, 0, 0, 1]
