@@ -1,0 +1,76 @@
+"""The folder reader's frame list and what a sequence's labels depend on
+(``FolderDataset.load_sequence``, ``read_numbered_table``, ``trav/datasets/folder.py``), word
+for word: a missing, empty or malformed ``frames.txt``, a timestamp that does not increase
+(named with the frame before it, not one further away), listed frames without an image, the
+comments of a table, and the files a frame's stored label is fingerprinted on.
+
+Each case edits one file of the tiny drive ``tests/conftest.py`` writes (frames ``0000`` to
+``0004`` at 0.5 s steps), so every expected message is known in advance.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from tests.conftest import write_folder_drive
+from trav.datasets.folder import FolderDataset, read_numbered_table
+from trav.errors import TravError
+
+
+@pytest.fixture
+def drive(tmp_path: Path) -> Path:
+    return write_folder_drive(tmp_path / "drive", seqs=("s0",))
+
+
+def error(root: Path) -> str:
+    with pytest.raises(TravError) as e:
+        FolderDataset(root=str(root)).load_sequence("s0")
+    return str(e.value)
+
+
+def test_a_table_keeps_what_comes_before_the_first_hash(tmp_path):
+    p = tmp_path / "t.txt"
+    p.write_text("a 1 # first # second\n\n   \n# only a comment\nb  2\n")
+    assert read_numbered_table(p, "test table") == [(1, ["a", "1"]), (5, ["b", "2"])]
+    with pytest.raises(TravError) as e:
+        read_numbered_table(tmp_path / "missing.txt", "test table")
+    assert str(e.value) == f"{tmp_path / 'missing.txt'}: test table not found"
+
+
+def test_a_missing_frame_list_is_named(drive):
+    (drive / "s0" / "frames.txt").unlink()
+    assert error(drive) == f"{drive / 's0' / 'frames.txt'}: frame list not found"
+
+
+def test_a_frame_list_of_only_comments_lists_no_frames(drive):
+    (drive / "s0" / "frames.txt").write_text("# frame_id timestamp\n\n")
+    assert error(drive) == f"{drive / 's0' / 'frames.txt'}: no frames listed"
+
+
+def test_a_line_without_a_timestamp_is_refused_with_the_format(drive):
+    (drive / "s0" / "frames.txt").write_text("0000 0.0\n0001\n")
+    assert error(drive) == (f"{drive / 's0' / 'frames.txt'}: each line must be "
+                            "'<frame_id> <timestamp_seconds>'")
+
+
+def test_a_timestamp_that_goes_back_is_named_with_the_frame_before_it(drive):
+    (drive / "s0" / "frames.txt").write_text("0000 0.0\n0001 0.5\n0002 1.0\n0003 0.75\n0004 2.0\n")
+    assert error(drive) == (f"{drive / 's0' / 'frames.txt'}: timestamps must be strictly increasing; "
+                            "frame 0003 at 0.75 s follows frame 0002 at 1.0 s (1 such frames); fix the "
+                            "clock or drop the duplicate frames")
+
+
+def test_listed_frames_without_an_image_are_counted_and_the_first_named(drive):
+    for f in ("0001", "0003"):
+        (drive / "s0" / "images" / f"{f}.png").unlink()
+    assert error(drive) == f"{drive / 's0' / 'images'}: no image for 2 listed frames (first: 0001)"
+
+
+def test_a_frames_label_depends_on_the_shared_files_its_image_and_its_scan(drive):
+    seq = FolderDataset(root=str(drive)).load_sequence("s0")
+    d = drive / "s0"
+    assert seq.inputs(2) == [d / "calib.yaml", d / "frames.txt", d / "poses.txt", d / "ego_mask.png",
+                             d / "images" / "0002.png", d / "lidar" / "0002.bin"]
+    assert seq.loader(2).key.endswith("0002") and seq.meta["ego_mask_share"] == 0.0
