@@ -74,3 +74,8 @@ def test_a_frames_label_depends_on_the_shared_files_its_image_and_its_scan(drive
     assert seq.inputs(2) == [d / "calib.yaml", d / "frames.txt", d / "poses.txt", d / "ego_mask.png",
                              d / "images" / "0002.png", d / "lidar" / "0002.bin"]
     assert seq.loader(2).key.endswith("0002") and seq.meta["ego_mask_share"] == 0.0
+
+
+def test_a_calibration_that_is_not_a_mapping_is_named_with_what_it_is(drive):
+    (drive / "s0" / "calib.yaml").write_text("- 1\n- 2\n")
+    assert error(drive) == f"{drive / 's0' / 'calib.yaml'}: expected a mapping at the top level, got list"
