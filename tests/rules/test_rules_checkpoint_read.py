@@ -53,3 +53,20 @@ def test_a_dictionary_without_a_state_dict_is_refused(tmp_path):
     torch.save({"hyper_parameters": {"model_cfg": {"name": "ours"}}}, p)
     assert refusal(p) == (f"{p}: not a trav checkpoint (no state_dict with model_cfg hyper-parameters); "
                           "pass a file written by stages=[train]")
+
+
+def test_a_model_config_this_version_cannot_build_is_named(tmp_path):
+    from trav.deploy.checkpoint import build_network, load_network
+
+    cfg = {"name": "no_such_net", "image_size": [64, 48]}
+    try:
+        build_network(cfg)
+    except (KeyError, TypeError, ValueError) as e:
+        first = (str(e).splitlines() or [""])[0][:160]
+    p = tmp_path / "other.ckpt"
+    torch.save({"state_dict": {}, "hyper_parameters": {"model_cfg": cfg}}, p)
+    with pytest.raises(CheckpointError) as e:
+        load_network(p)
+    assert str(e.value) == (f"{p}: its model config 'no_such_net' is not one this trav version builds "
+                            f"({first}); use the trav version that trained it or retrain")
+    assert first  # the registry's own words are in it

@@ -79,3 +79,9 @@ def test_a_frames_label_depends_on_the_shared_files_its_image_and_its_scan(drive
 def test_a_calibration_that_is_not_a_mapping_is_named_with_what_it_is(drive):
     (drive / "s0" / "calib.yaml").write_text("- 1\n- 2\n")
     assert error(drive) == f"{drive / 's0' / 'calib.yaml'}: expected a mapping at the top level, got list"
+
+
+def test_a_missing_dataset_root_names_the_setting(tmp_path):
+    with pytest.raises(TravError) as e:
+        FolderDataset(root=str(tmp_path / "nowhere"))
+    assert str(e.value) == f"{tmp_path / 'nowhere'}: dataset root not found (config key dataset.root)"

@@ -116,3 +116,17 @@ def test_a_12_column_file_needs_one_pose_per_frame(tmp_path):
         "per frame (or use the 8-column TUM format with timestamps)")
     traj = read_poses(write(tmp_path, "1 0 0 0.5 0 1 0 -2 0 0 1 3", row), np.array([0.0, 0.1]))
     assert traj.poses[0, :3, 3].tolist() == [0.5, -2.0, 3.0] and traj.poses[0, 3].tolist() == [0, 0, 0, 1]
+
+
+def test_the_longest_gap_is_found_by_length_also_when_it_comes_first(tmp_path, caplog):
+    stamps = [0.0, 3.0, 3.1, 4.0, 4.1]  # gaps 0 -> 3 (3.0 s, the longest) and 3.1 -> 4.0 (0.9 s)
+    p = write(tmp_path, *[TUM.format(t=t) for t in stamps])
+    with caplog.at_level(logging.WARNING, logger="trav.datasets.folder"):
+        read_poses(p, np.array(stamps), max_gap_s=0.5)
+    assert "(longest 3.00 s from t=0.000 s)" in caplog.records[0].getMessage()
+
+
+def test_rows_of_another_width_name_the_two_formats(tmp_path):
+    p = write(tmp_path, TUM.format(t=0) + " 1", TUM.format(t=1) + " 1")
+    assert error(p) == (f"{p}: 9 columns per row; expected 8 (TUM: t tx ty tz qx qy qz qw) or 12 "
+                        "(row-major 3x4 per frame)")
