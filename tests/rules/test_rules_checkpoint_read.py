@@ -70,3 +70,46 @@ def test_a_model_config_this_version_cannot_build_is_named(tmp_path):
     assert str(e.value) == (f"{p}: its model config 'no_such_net' is not one this trav version builds "
                             f"({first}); use the trav version that trained it or retrain")
     assert first  # the registry's own words are in it
+
+
+@pytest.fixture(scope="module")
+def tiny_ckpt(tmp_path_factory):
+    from tests.test_module import tiny_cfg
+    from tests.test_predictor import NET, save_ckpt
+    from trav.models.module import TravLightningModule
+
+    module = TravLightningModule(tiny_cfg("dual_stream"), {"name": "refined"}, image_size=NET)
+    return save_ckpt(module, tmp_path_factory.mktemp("ck") / "last.ckpt")
+
+
+def test_a_loaded_network_carries_its_config_threshold_and_path(tiny_ckpt):
+    from trav.deploy.checkpoint import load_network, store_eval_threshold
+
+    ck = torch.load(str(tiny_ckpt), weights_only=True)
+    store_eval_threshold(tiny_ckpt, 0.42, f1=0.9, split="val")
+    net = load_network(tiny_ckpt)
+    assert net.path == tiny_ckpt and net.threshold == pytest.approx(0.42)
+    assert net.model_cfg["name"] == ck["hyper_parameters"]["model_cfg"]["name"] == "dual_stream"
+    assert net.image_size == tuple(ck["hyper_parameters"]["image_size"]) and not net.model.training
+
+
+def test_weights_of_another_shape_and_no_image_size_are_named(tiny_ckpt, tmp_path):
+    from trav.deploy.checkpoint import load_network
+
+    ck = torch.load(str(tiny_ckpt), weights_only=True)
+    key = next(k for k in ck["state_dict"] if k.startswith("model.") and ck["state_dict"][k].ndim == 4)
+    bad = dict(ck, state_dict={**ck["state_dict"], key: torch.zeros(1, 1, 1, 1)})
+    p = tmp_path / "bad.ckpt"
+    torch.save(bad, p)
+    with pytest.raises(CheckpointError) as e:
+        load_network(p)
+    msg = str(e.value)
+    assert msg.startswith(f"{p}: weights do not fit model 'dual_stream' of this trav version (")
+    assert msg.endswith("); use the trav version that trained it or retrain")
+    unsized = dict(ck, hyper_parameters={**ck["hyper_parameters"], "image_size": None})
+    p = tmp_path / "unsized.ckpt"
+    torch.save(unsized, p)
+    with pytest.raises(CheckpointError) as e:
+        load_network(p)
+    assert str(e.value) == (f"{p}: records no training image size and has no run config.yaml beside it; "
+                            "pass image_size=(W, H) (the run's train.image_size)")

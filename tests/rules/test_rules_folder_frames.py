@@ -85,3 +85,49 @@ def test_a_missing_dataset_root_names_the_setting(tmp_path):
     with pytest.raises(TravError) as e:
         FolderDataset(root=str(tmp_path / "nowhere"))
     assert str(e.value) == f"{tmp_path / 'nowhere'}: dataset root not found (config key dataset.root)"
+
+
+# -- the dataset's own files: splits.yaml and classes.yaml ----------------------------------------
+
+def test_a_given_split_wins_over_splits_yaml(drive):
+    write_folder_drive(drive, seqs=("s1",))  # a second sequence; splits.yaml now names s1 only
+    ds = FolderDataset(root=str(drive), split={"train": ["s0"], "test": ["s0"]})
+    assert ds.sequence_names("train") == ["s0"]
+    assert FolderDataset(root=str(drive)).sequence_names("test") == ["s1"]
+
+
+def test_the_datasets_yaml_files_are_named_when_malformed(drive):
+    (drive / "splits.yaml").write_text("[s0]\n")
+    assert error_init(drive) == f"{drive / 'splits.yaml'}: expected a mapping at the top level, got list"
+    (drive / "splits.yaml").unlink()
+    (drive / "classes.yaml").write_text("names: {0: a\n")
+    assert error_init(drive).startswith(f"{drive / 'classes.yaml'}: malformed YAML (")
+
+
+def error_init(root: Path, **kw) -> str:
+    with pytest.raises(TravError) as e:
+        FolderDataset(root=str(root), **kw)
+    return str(e.value)
+
+
+def test_classes_yaml_without_traversable_or_ignore_lists_has_none(drive):
+    (drive / "classes.yaml").write_text("names: {0: ground, 1: rock}\n")
+    ds = FolderDataset(root=str(drive))
+    assert ds.class_names == {0: "ground", 1: "rock"}
+    assert ds.class_map.traversable == set() and ds.class_map.ignore == set()
+    # given lists win over the file's
+    (drive / "classes.yaml").write_text("names: {0: ground, 1: rock}\ntraversable: [rock]\nignore: [ground]\n")
+    ds = FolderDataset(root=str(drive), traversable_classes=["ground"], ignore_classes=[])
+    assert ds.class_map.traversable == {"ground"} and ds.class_map.ignore == set()
+
+
+def test_an_unknown_class_name_is_named_with_the_file(drive):
+    (drive / "classes.yaml").write_text("names: {0: ground}\ntraversable: [grass]\n")
+    assert error_init(drive) == (f"{drive / 'classes.yaml'}: class names ['grass'] are not in the "
+                                 "ontology; known: ['ground']")
+
+
+def test_without_classes_yaml_there_are_no_classes(drive):
+    (drive / "classes.yaml").unlink()
+    ds = FolderDataset(root=str(drive))
+    assert ds.class_names == {} and ds.class_map is None
