@@ -131,3 +131,27 @@ def test_without_classes_yaml_there_are_no_classes(drive):
     (drive / "classes.yaml").unlink()
     ds = FolderDataset(root=str(drive))
     assert ds.class_names == {} and ds.class_map is None
+
+
+def test_a_sequence_carries_the_class_names_and_the_ego_masks_share(drive):
+    import cv2
+    import numpy as np
+
+    mask = np.zeros((48, 64), np.uint8)
+    mask[36:, :32] = 255  # the robot's body in a quarter of the image's left half: 1/8
+    cv2.imwrite(str(drive / "s0" / "ego_mask.png"), mask)
+    seq = FolderDataset(root=str(drive)).load_sequence("s0")
+    assert seq.meta["class_names"] == {0: "void", 1: "ground", 2: "box", 3: "sky"}
+    assert seq.meta["ego_mask_share"] == 0.125
+
+
+def test_an_image_of_another_size_names_both_sizes(drive):
+    import cv2
+    import numpy as np
+
+    img = drive / "s0" / "images" / "0001.png"
+    cv2.imwrite(str(img), np.zeros((40, 60, 3), np.uint8))
+    seq = FolderDataset(root=str(drive)).load_sequence("s0")
+    with pytest.raises(TravError) as e:
+        seq.loader(1)
+    assert str(e.value) == f"{img}: image is 60x40 but calib.yaml says image_size [64, 48]"
