@@ -113,3 +113,30 @@ def test_weights_of_another_shape_and_no_image_size_are_named(tiny_ckpt, tmp_pat
         load_network(p)
     assert str(e.value) == (f"{p}: records no training image size and has no run config.yaml beside it; "
                             "pass image_size=(W, H) (the run's train.image_size)")
+
+
+def test_a_loaded_network_takes_its_threshold_from_the_eval_sidecar(tiny_ckpt, tmp_path):
+    import json
+    import shutil
+
+    from trav.deploy.checkpoint import load_network
+
+    p = tmp_path / "ro.ckpt"
+    shutil.copy(tiny_ckpt, p)
+    ck = torch.load(str(p), weights_only=True)
+    ck.pop("trav_eval", None)
+    torch.save(ck, p)
+    (tmp_path / "ro.ckpt.eval.json").write_text(json.dumps({"threshold": 0.37, "f1": 0.8, "split": "val"}))
+    assert load_network(p).threshold == pytest.approx(0.37)
+
+
+def test_the_weight_error_quotes_the_line_that_names_the_tensor(tiny_ckpt, tmp_path):
+    from trav.deploy.checkpoint import load_network
+
+    ck = torch.load(str(tiny_ckpt), weights_only=True)
+    key = next(k for k in ck["state_dict"] if k.startswith("model.") and ck["state_dict"][k].ndim == 4)
+    p = tmp_path / "bad.ckpt"
+    torch.save(dict(ck, state_dict={**ck["state_dict"], key: torch.zeros(1, 1, 1, 1)}), p)
+    with pytest.raises(CheckpointError) as e:
+        load_network(p)
+    assert f"(size mismatch for {key[len('model.'):]}: copying a param with shape" in str(e.value)
