@@ -69,6 +69,7 @@ def test_a_five_column_scan_read_as_four_is_named_and_a_four_column_one_is_read(
                             "intensity): set lidar_fields in the sequence's calib.yaml to its columns "
                             "in order, e.g. [x, y, z, intensity, ring]")
     out = read_scan_raw(p, fields=["x", "y", "z", "intensity", "ring"])
+    assert out.dtype == np.float32 and out.shape == (4000, 4)
     np.testing.assert_array_equal(out, ring_scan(4000, 5)[:, :4])
     p4 = tmp_path / "four.bin"
     ring_scan(5000, 4).tofile(p4)  # 80,000 bytes too, a real 4-column scan
