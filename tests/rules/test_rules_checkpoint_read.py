@@ -140,3 +140,17 @@ def test_the_weight_error_quotes_the_line_that_names_the_tensor(tiny_ckpt, tmp_p
     with pytest.raises(CheckpointError) as e:
         load_network(p)
     assert f"(size mismatch for {key[len('model.'):]}: copying a param with shape" in str(e.value)
+
+
+def test_a_missing_or_an_extra_weight_is_refused(tiny_ckpt, tmp_path):
+    from trav.deploy.checkpoint import load_network
+
+    ck = torch.load(str(tiny_ckpt), weights_only=True)
+    key = next(k for k in ck["state_dict"] if k.startswith("model."))
+    missing = {k: v for k, v in ck["state_dict"].items() if k != key}
+    extra = {**ck["state_dict"], "model.not_a_layer.weight": torch.zeros(1)}
+    for name, state in (("missing", missing), ("extra", extra)):
+        p = tmp_path / f"{name}.ckpt"
+        torch.save(dict(ck, state_dict=state), p)
+        with pytest.raises(CheckpointError, match=r"weights do not fit model 'dual_stream'"):
+            load_network(p)
