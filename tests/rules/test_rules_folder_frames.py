@@ -155,3 +155,41 @@ def test_an_image_of_another_size_names_both_sizes(drive):
     with pytest.raises(TravError) as e:
         seq.loader(1)
     assert str(e.value) == f"{img}: image is 60x40 but calib.yaml says image_size [64, 48]"
+
+
+def test_a_frame_without_class_files_has_no_labels_and_one_with_them_uint8_gt(drive):
+    import shutil
+
+    import cv2
+    import numpy as np
+
+    mask = np.zeros((48, 64), np.uint8)
+    mask[40:] = 255
+    cv2.imwrite(str(drive / "s0" / "ego_mask.png"), mask)
+    f = FolderDataset(root=str(drive)).load_sequence("s0").loader(2)
+    assert f.timestamp == 1.0 and f.gt.dtype == np.uint8 and (f.gt[40:] == 255).all()
+    assert f.pixel_classes is not None and f.point_classes is not None
+    for sub in ("classes", "point_classes"):
+        shutil.rmtree(drive / "s0" / sub)
+    f = FolderDataset(root=str(drive)).load_sequence("s0").loader(2)  # classes.yaml is still there
+    assert f.gt is None and f.pixel_classes is None and f.point_classes is None
+    # a GT image: kept as uint8 and the robot's body ignored
+    (drive / "s0" / "gt").mkdir()
+    cv2.imwrite(str(drive / "s0" / "gt" / "0002.png"), np.ones((48, 64), np.uint16))
+    f = FolderDataset(root=str(drive)).load_sequence("s0").loader(2)
+    assert f.gt.dtype == np.uint8 and (f.gt[:40] == 1).all() and (f.gt[40:] == 255).all()
+
+
+def test_a_gt_image_of_other_values_lists_five_of_them(drive):
+    import cv2
+    import numpy as np
+
+    (drive / "s0" / "gt").mkdir()
+    gt = np.zeros((48, 64), np.uint8)
+    gt[0, :7] = [2, 3, 4, 5, 6, 7, 8]
+    p = drive / "s0" / "gt" / "0000.png"
+    cv2.imwrite(str(p), gt)
+    with pytest.raises(TravError) as e:
+        FolderDataset(root=str(drive)).load_sequence("s0").loader(0)
+    assert str(e.value) == (f"{p}: GT values must be 0 (not traversable), 1 (traversable) or 255 "
+                            "(ignore); found [2, 3, 4, 5, 6]")
