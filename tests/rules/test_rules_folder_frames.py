@@ -178,6 +178,9 @@ def test_a_frame_without_class_files_has_no_labels_and_one_with_them_uint8_gt(dr
     cv2.imwrite(str(drive / "s0" / "gt" / "0002.png"), np.ones((48, 64), np.uint16))
     f = FolderDataset(root=str(drive)).load_sequence("s0").loader(2)
     assert f.gt.dtype == np.uint8 and (f.gt[:40] == 1).all() and (f.gt[40:] == 255).all()
+    (drive / "s0" / "ego_mask.png").unlink()
+    f = FolderDataset(root=str(drive)).load_sequence("s0").loader(2)
+    assert f.gt.dtype == np.uint8 and (f.gt == 1).all()
 
 
 def test_a_gt_image_of_other_values_lists_five_of_them(drive):
