@@ -103,12 +103,12 @@ for k in range(n):
     time.sleep(1.0 / hz)
 print("published", n, flush=True)
 sys.stdin.readline()  # stays up (its memory maps are read) until the test says
-node.destroy_node()
+node.destroy_node()  # leaves the graph at once: the subscriber stops when it sees that
 rclpy.try_shutdown()
 """
 
 SUBSCRIBER = r"""
-import json, sys, time
+import json, os, sys, time
 import rclpy
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Image, PointCloud2
@@ -127,8 +127,7 @@ while time.monotonic() < deadline:
         break  # the publisher is gone: everything it sent has arrived or is lost
     seen = seen or up
 print(json.dumps({k: len(v) for k, v in got.items()}), flush=True)
-node.destroy_node()
-rclpy.try_shutdown()
+os._exit(0)  # the count is out; rclpy's teardown once spun at 95% CPU past the test's timeout
 """
 
 
