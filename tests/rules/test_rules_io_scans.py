@@ -141,3 +141,40 @@ def test_an_atomic_write_makes_missing_folders_and_gives_the_umasks_mode(tmp_pat
     finally:
         os.umask(old)
     assert p.read_bytes() == b"xyz" and (p.stat().st_mode & 0o777) == 0o644
+
+
+# -- the column-count heuristic's limits ---------------------------------------------------------
+
+def judged(tmp_path, rec: np.ndarray) -> bool:
+    """Whether read_scan_raw (default 4 columns) calls the file a 5-column scan."""
+    from trav.io import read_scan_raw
+
+    p = tmp_path / "scan.bin"
+    rec.astype(np.float32).tofile(p)
+    try:
+        read_scan_raw(p)
+    except TravError as e:
+        assert "reads as 5 float32 columns" in str(e)
+        return True
+    return False
+
+
+def test_the_heuristic_judges_scans_of_200_records_and_more_only(tmp_path):
+    # 800 values: 160 five-column records (200 as four columns), the shortest it judges
+    assert judged(tmp_path, ring_scan(160, 5))
+    assert not judged(tmp_path, ring_scan(80, 5))  # 400 values: too few to tell, read as 4
+
+
+def test_the_heuristic_needs_50_usable_records_and_ignores_zero_records(tmp_path):
+    # 2,000 five-column records (10,000 values: all within the 10,080 it looks at), exactly 50
+    # of them usable (consecutive ring points), the rest NaN no-returns
+    full = ring_scan(2000, 5)
+    usable = np.flatnonzero(np.isfinite(full[:, :3]).all(1) & (full[:, :3] != 0).any(1))[:50]
+    rec = full.copy()
+    rec[:, :3] = np.nan
+    rec[usable, :3] = full[usable, :3]
+    assert judged(tmp_path, rec)
+    # every other record all zeros (no-returns a driver writes as 0, 0, 0): left out, still told apart
+    rec = ring_scan(2000, 5)
+    rec[1::2, :3] = 0.0
+    assert judged(tmp_path, rec)
