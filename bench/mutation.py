@@ -149,12 +149,27 @@ def print_report(modules: list[str]) -> None:
         print(f"  {m}  [{kind}]" + (f"  {eq[m]}" if kind == "equivalent" else ""))
 
 
-def _meta(mod: str) -> dict | None:
-    """mutmut's per-file record (mutants/<module path>.py.meta), or None before the first run."""
+def _meta_path(mod: str, root: Path = REPO) -> Path:
+    """Where mutmut keeps its per-file record of ``mod``: ``<root>/mutants/<module path>.py.meta``."""
+    return root / "mutants" / (mod.replace(".", "/") + ".py.meta")
+
+
+def _meta(mod: str, root: Path = REPO) -> dict | None:
+    """mutmut's per-file record of ``mod`` under ``root``, or None before its first run."""
     import json
 
-    meta = REPO / "mutants" / (mod.replace(".", "/") + ".py.meta")
+    meta = _meta_path(mod, root)
     return json.loads(meta.read_text()) if meta.is_file() else None
+
+
+def _copy_repo(dest: Path, ignore) -> None:
+    """Copy the files a test run needs (:data:`COPY`) from the repository into ``dest``."""
+    for item in COPY:
+        src = REPO / item
+        if src.is_dir():
+            shutil.copytree(src, dest / item, ignore=ignore, dirs_exist_ok=True)
+        elif src.is_file():
+            shutil.copy2(src, dest / item)
 
 
 # mutmut exit codes (mutmut.stats.status_by_exit_code): None not checked, 0 survived, 5/33 no tests,
@@ -291,7 +306,7 @@ def reset_results(modules: list[str]) -> None:
     import json
 
     for mod in modules:
-        path = REPO / "mutants" / (mod.replace(".", "/") + ".py.meta")
+        path = _meta_path(mod)
         if path.is_file():
             data = json.loads(path.read_text())
             data["exit_code_by_key"] = dict.fromkeys(data["exit_code_by_key"])
@@ -381,12 +396,7 @@ def run_first_pass(modules: list[str], tests: list[str], max_children: int) -> N
     FIRST_PASS_DIR = FIRST_PASS_ROOT / "+".join(m.rsplit(".", 1)[-1] for m in modules)
     FIRST_PASS_DIR.mkdir(parents=True, exist_ok=True)
     ignore = shutil.ignore_patterns("__pycache__", "*.pyc", "mutants", "mutants-first-pass", ".pytest_cache")
-    for item in COPY:
-        src = REPO / item
-        if src.is_dir():
-            shutil.copytree(src, FIRST_PASS_DIR / item, ignore=ignore, dirs_exist_ok=True)
-        elif src.is_file():
-            shutil.copy2(src, FIRST_PASS_DIR / item)
+    _copy_repo(FIRST_PASS_DIR, ignore)
     files = [m.replace(".", "/") + ".py" for m in modules]
     text = (REPO / "pyproject.toml").read_text()
     text = _set_toml_array(text, "only_mutate", files)
@@ -399,13 +409,9 @@ def run_first_pass(modules: list[str], tests: list[str], max_children: int) -> N
     assert cfg["only_mutate"] == files and cfg["pytest_add_cli_args_test_selection"] == tests + deselect
     (FIRST_PASS_DIR / "pyproject.toml").write_text(text)
 
-    def meta(root: Path, mod: str) -> tuple[Path, dict | None]:
-        path = root / "mutants" / (mod.replace(".", "/") + ".py.meta")
-        return path, (json.loads(path.read_text()) if path.is_file() else None)
-
     todo = []
     for mod in modules:
-        data, (_p, first) = _meta(mod), meta(FIRST_PASS_DIR, mod)
+        data, first = _meta(mod), _meta(mod, FIRST_PASS_DIR)
         done = {k for k, code in first["exit_code_by_key"].items() if code is not None} if first else set()
         todo += ([k for k, code in data["exit_code_by_key"].items() if code is None and k not in done]
                  if data else [f"{mod}.*"])
@@ -420,7 +426,7 @@ def run_first_pass(modules: list[str], tests: list[str], max_children: int) -> N
                          f"{FIRST_PASS_DIR.relative_to(REPO)} and run again")
     record = json.loads(FIRST_PASS_RECORD.read_text()) if FIRST_PASS_RECORD.is_file() else {}
     for mod in modules:
-        (main_path, main), (_p, first) = meta(REPO, mod), meta(FIRST_PASS_DIR, mod)
+        main_path, main, first = _meta_path(mod), _meta(mod), _meta(mod, FIRST_PASS_DIR)
         if first is None:
             print(f"first pass: {mod}: the first pass made no record of it; nothing merged",
                   file=sys.stderr)
@@ -453,12 +459,7 @@ def run_planted(baseline: bool = False, skip: tuple[str, ...] = (), only: str = 
             continue
         with tempfile.TemporaryDirectory(prefix="trav-planted-") as tmp:
             root = Path(tmp)
-            for item in COPY:
-                src = REPO / item
-                if src.is_dir():
-                    shutil.copytree(src, root / item, ignore=ignore)
-                elif src.is_file():
-                    shutil.copy2(src, root / item)
+            _copy_repo(root, ignore)
             for rel_i, old_i, new_i in [(rel, old, new), *EXTRA.get(name, [])]:
                 path = root / rel_i
                 text = path.read_text()
