@@ -3,10 +3,10 @@ kills into mutmut's records (the mutation run itself takes hours and is not run 
 
 from __future__ import annotations
 
-import tomllib
 from pathlib import Path
 
 import pytest
+import tomllib
 
 from bench.mutation import _set_toml_array, merge_first_pass, seed_from_first_pass
 

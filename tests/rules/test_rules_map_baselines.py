@@ -164,11 +164,11 @@ def test_the_geometric_layer_is_computed_once_per_update_however_often_it_is_rea
     m = fuse(make(baseline="zero"), block())
     assert calls == []  # computed when read, not at the update
     first = m.layers()["geo_trav"]
-    m.layers(), m.tensors(), m.b_step, m.baseline_source
+    _ = m.layers(), m.tensors(), m.b_step, m.baseline_source  # more reads
     assert len(calls) == 1
     fuse(m, block(lambda di, dj: 0.2 if dj > 0 else 0.0))
     second = m.layers()["geo_trav"]
-    m.b_slope
+    _ = m.b_slope  # another read
     assert len(calls) == 2 and not np.array_equal(first, second, equal_nan=True)
     assert isinstance(m.tensors()["geo_trav"], torch.Tensor) and len(calls) == 2
 

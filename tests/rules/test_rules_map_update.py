@@ -30,6 +30,11 @@ def lidar_pose(x: float = 0.0, y: float = 0.0, z: float = 1.0) -> np.ndarray:
     return T
 
 
+def grid(**kw) -> TraversabilityMap:
+    """The 2 m test grid at 0.1 m, with the given knobs."""
+    return TraversabilityMap(size=SIZE, resolution=RES, **kw)
+
+
 def cells(m: TraversabilityMap) -> set[tuple[int, int]]:
     """The observed (row, column) cells."""
     return {tuple(int(v) for v in ij) for ij in np.argwhere(m.layers()["observed_count"] > 0)}
@@ -83,7 +88,7 @@ def test_the_ramp_is_measured_from_the_base_not_the_grid_origin():
     keep = (z - bz <= ceiling) & ((pts[:, :3].astype(np.float64) ** 2).sum(1) >= 0.25)  # min_range 0.5
     m.update_points(pts, lidar_pose(bx, by, bz + 1.0), lidar_height=1.0)
     assert m.origin == (ox, oy) and 100 < keep.sum() < 250
-    want = {(int(a), int(b)) for a, b, k in zip(i, j, keep) if k}
+    want = {(int(a), int(b)) for a, b, k in zip(i, j, keep, strict=True) if k}
     assert cells(m) == want
 
 
@@ -99,7 +104,7 @@ def test_the_grids_first_and_last_rows_and_columns_are_in_and_one_beyond_is_out(
 
 
 def test_without_a_base_transform_or_lidar_height_the_base_is_the_lidar():
-    m = TraversabilityMap(size=SIZE, resolution=RES)
+    m = grid()
     m.update_points(np.array([[0.6, 0.0, -1.0, 0.0]], np.float32), lidar_pose(z=1.7))
     assert m.base_z == 1.7
     m.update_points(np.array([[0.6, 0.0, -1.0, 0.0]], np.float32), lidar_pose(z=1.7), lidar_height=0.5)
@@ -107,10 +112,6 @@ def test_without_a_base_transform_or_lidar_height_the_base_is_the_lidar():
 
 
 # -- each cell's measurement and its Kalman update ----------------------------------------------
-
-def one_cell_map(**kw) -> TraversabilityMap:
-    return TraversabilityMap(size=SIZE, resolution=RES, **kw)
-
 
 def measure(m: TraversabilityMap, z: float) -> tuple[float, float]:
     """One point 0.95 m ahead of a LiDAR at height ``z`` (range^2 0.9025), the base at the
@@ -124,9 +125,9 @@ def measure(m: TraversabilityMap, z: float) -> tuple[float, float]:
 def test_the_variance_of_a_measurement_is_noise_factor_times_range_squared():
     # a point nearer than 1 m keeps its own range^2 (the clamp at min_range^2 only guards a
     # division by 0: it changes no kept point)
-    h, v = measure(one_cell_map(noise_factor=0.05, min_range=0.5), 0.0)
+    h, v = measure(grid(noise_factor=0.05, min_range=0.5), 0.0)
     assert h == 0.0 and v == pytest.approx(0.05 * 0.95 ** 2, rel=1e-6)
-    m = one_cell_map(noise_factor=0.05, min_range=0.5)
+    m = grid(noise_factor=0.05, min_range=0.5)
     m.update_points(np.array([[0.5, 0.0, 0.0, 0.0]], np.float32), lidar_pose(), lidar_height=1.0)
     assert float(m.layers()["variance"][10, 15]) == pytest.approx(0.05 * 0.25, rel=1e-6)
     # min_range above 1 m: a point at 2.5 m (range^2 6.25, between 2^2 and 2^3)
@@ -141,18 +142,18 @@ V = 0.5 * 0.95 ** 2  # each measurement's variance with noise_factor 0.5
 
 
 def test_a_measurement_inside_the_gate_is_fused_and_one_beyond_it_is_an_outlier():
-    m = one_cell_map(noise_factor=0.5, mahalanobis_thresh=2.0, outlier_variance=0.01)
+    m = grid(noise_factor=0.5, mahalanobis_thresh=2.0, outlier_variance=0.01)
     assert measure(m, 0.0) == (0.0, pytest.approx(V))
     h, v = measure(m, 1.0)  # 1 m from the cell: fused, the mean, half the variance
     assert h == pytest.approx(0.5, abs=1e-6) and v == pytest.approx(V / 2)
-    m = one_cell_map(noise_factor=0.5, mahalanobis_thresh=2.0, outlier_variance=0.01)
+    m = grid(noise_factor=0.5, mahalanobis_thresh=2.0, outlier_variance=0.01)
     measure(m, 0.0)
     h, v = measure(m, 2.0)  # beyond the gate: the cell keeps its height, its variance grows
     assert h == 0.0 and v == pytest.approx(V + 0.01)
 
 
 def test_the_gate_compares_the_difference_of_heights_not_their_sum():
-    m = one_cell_map(noise_factor=0.5, mahalanobis_thresh=2.0)
+    m = grid(noise_factor=0.5, mahalanobis_thresh=2.0)
     measure(m, 1.0)
     h, v = measure(m, 1.5)  # 0.5 apart (their sum, 2.5, is beyond the 1.9 m gate)
     assert h == pytest.approx(1.25, abs=1e-6) and v == pytest.approx(V / 2)
@@ -189,7 +190,7 @@ def same_map(a: TraversabilityMap, b: TraversabilityMap) -> None:
 def test_a_torch_scan_of_any_float_dtype_with_an_intensity_column_is_the_numpy_scan(dtype):
     pts = scene()
     t = torch.from_numpy(pts).to(dtype)
-    ref, m = TraversabilityMap(size=SIZE, resolution=RES), TraversabilityMap(size=SIZE, resolution=RES)
+    ref, m = grid(), grid()
     ref.update_points(t.float().numpy(), lidar_pose(), lidar_height=1.0)  # the same values
     m.update_points(t, lidar_pose(), lidar_height=1.0)  # intensity 0..50: not part of the range
     same_map(ref, m)
@@ -198,7 +199,7 @@ def test_a_torch_scan_of_any_float_dtype_with_an_intensity_column_is_the_numpy_s
 
 def test_float64_point_probabilities_are_taken():
     pts, prob = scene(), np.random.default_rng(1).random(200)  # float64, numpy's default
-    ref, m = TraversabilityMap(size=SIZE, resolution=RES), TraversabilityMap(size=SIZE, resolution=RES)
+    ref, m = grid(), grid()
     ref.update_points(pts, lidar_pose(), prob.astype(np.float32), lidar_height=1.0)
     m.update_points(pts, lidar_pose(), prob, lidar_height=1.0)
     same_map(ref, m)
@@ -208,7 +209,7 @@ def test_float64_point_probabilities_are_taken():
 def test_a_base_transform_in_any_float_dtype_is_taken():
     T_bl = np.eye(4)
     T_bl[2, 3] = 1.0  # the LiDAR 1 m above the base: representable in float16
-    ref, m = TraversabilityMap(size=SIZE, resolution=RES), TraversabilityMap(size=SIZE, resolution=RES)
+    ref, m = grid(), grid()
     ref.update_points(scene(), lidar_pose(), T_base_lidar=T_bl)
     m.update_points(scene(), lidar_pose().astype(np.float32), T_base_lidar=T_bl.astype(np.float16))
     same_map(ref, m)
@@ -219,7 +220,7 @@ def test_a_pose_that_is_not_rigid_is_named():
     T = lidar_pose()
     T[:3, :3] *= 1.1
     with pytest.raises(ValueError) as e:
-        TraversabilityMap(size=SIZE, resolution=RES).update_points(scene(), T)
+        grid().update_points(scene(), T)
     assert str(e.value).startswith("T_world_lidar (frame pose) rotation is not a rotation")
 
 
@@ -235,13 +236,13 @@ def test_update_fuses_the_frame_with_its_calibration_and_the_predictions_probabi
     T_bl = np.eye(4)
     T_bl[:3, 3] = (0.2, -0.1, 0.9)
     for kw in (dict(T_base_lidar=T_bl), dict(lidar_height=0.8)):
-        ref, m = TraversabilityMap(size=SIZE, resolution=RES), TraversabilityMap(size=SIZE, resolution=RES)
+        ref, m = grid(), grid()
         ref.update_points(scene(), lidar_pose(0.3, 0.2, 1.0), prob, **kw)
         m.update(frame(lidar_pose(0.3, 0.2, 1.0), **kw), SimpleNamespace(point_prob=prob))
         same_map(ref, m)
         assert ref.base_z == m.base_z and ref.origin == m.origin
     # without a prediction: geometry only
-    ref, m = TraversabilityMap(size=SIZE, resolution=RES), TraversabilityMap(size=SIZE, resolution=RES)
+    ref, m = grid(), grid()
     ref.update_points(scene(), lidar_pose(), lidar_height=1.0)
     m.update(frame(lidar_pose(), lidar_height=1.0))
     same_map(ref, m)
@@ -250,7 +251,7 @@ def test_update_fuses_the_frame_with_its_calibration_and_the_predictions_probabi
 
 def test_update_refuses_a_frame_without_a_pose_naming_it():
     with pytest.raises(ValueError, match=r"^frame 000042 has no pose: the map needs T_world_lidar \(poses.txt\)$"):
-        TraversabilityMap(size=SIZE, resolution=RES).update(frame(None))
+        grid().update(frame(None))
 
 
 # -- the semantic layer: the mean of the kept points' finite probabilities, over every scan ------
@@ -260,7 +261,7 @@ def test_the_semantic_layer_averages_finite_probabilities_of_kept_points_over_sc
     # with probability 0.9 is dropped (above the ceiling) but lies over the same cell
     pts = np.array([[0.51, 0.01, 0, 0], [0.52, 0.02, 0, 0], [0.53, 0.03, 0, 0], [0.54, 0.04, 1.0, 0]],
                    np.float32)
-    m = TraversabilityMap(size=SIZE, resolution=RES, max_height=1.5)
+    m = grid(max_height=1.5)
     m.update_points(pts, lidar_pose(), np.array([0.2, np.nan, 0.6, 0.9], np.float32), lidar_height=1.0)
     sem = m.layers()["sem_trav"]
     assert cells(m) == {(10, 15)} and float(sem[10, 15]) == pytest.approx(0.4)
@@ -269,7 +270,7 @@ def test_the_semantic_layer_averages_finite_probabilities_of_kept_points_over_sc
     assert float(m.layers()["sem_trav"][10, 15]) == pytest.approx(0.3)
     assert m.updates == 2
     # a torch tensor of probabilities of any float dtype
-    t = TraversabilityMap(size=SIZE, resolution=RES, max_height=1.5)
+    t = grid(max_height=1.5)
     t.update_points(pts, lidar_pose(), torch.tensor([0.25, float("nan"), 0.5, 0.9], dtype=torch.bfloat16),
                     lidar_height=1.0)
     assert float(t.layers()["sem_trav"][10, 15]) == pytest.approx(0.375)
@@ -278,4 +279,4 @@ def test_the_semantic_layer_averages_finite_probabilities_of_kept_points_over_sc
 def test_probabilities_not_aligned_with_the_scan_are_refused_in_trav_s_words():
     with pytest.raises(ValueError, match=r"^point_prob has 3 rows but the scan 200: "
                                          r"Prediction\.point_prob must be aligned with frame\.points$"):
-        TraversabilityMap(size=SIZE, resolution=RES).update_points(scene(), lidar_pose(), np.zeros(3))
+        grid().update_points(scene(), lidar_pose(), np.zeros(3))
