@@ -87,10 +87,13 @@ def _columns_it_reads_as(flat: np.ndarray) -> int | None:
 
     A driver writes a scan in beam or firing order, so consecutive records are near each other
     in space; read with the wrong stride, every record mixes parts of two points and a ring or
-    time column, and consecutive "points" jump. Returns the column count (5 to 9) whose reading
-    is far smoother than the 4-column one (median step between consecutive x, y, z at most a
-    fifth), else None. Looks at the first 10,080 values only (a few ms)."""
-    head = flat[:10080]  # divisible by 4 .. 9: whole records of every candidate
+    time column, and consecutive "points" jump. Returns the smallest column count from 5 to 16
+    (records of up to 64 bytes, e.g. a point cloud's padded 32-byte x, y, z, intensity, ring,
+    time) whose reading is far smoother than the 4-column one (median step between
+    consecutive x, y, z at most a fifth: a median, so far returns among near ones do not
+    count), else None. Looks at the first 10,080 values only (a few ms); each candidate cuts
+    them to whole records."""
+    head = flat[:10080]
 
     def roughness(cols: int) -> float:
         xyz = head[: len(head) // cols * cols].reshape(-1, cols)[:, :3].astype(np.float64)
@@ -103,7 +106,7 @@ def _columns_it_reads_as(flat: np.ndarray) -> int | None:
     if len(flat) < 4 * 200:
         return None
     four = roughness(4)
-    for cols in range(5, 10):
+    for cols in range(5, 17):
         if len(flat) % cols == 0 and roughness(cols) * 5 < four:
             return cols
     return None
@@ -117,7 +120,7 @@ def read_scan_raw(path: str | Path, fields=DEFAULT_LIDAR_FIELDS) -> np.ndarray:
     ``lidar_fields``, default x, y, z, intensity). Returns (N, 4) float32 x, y, z, intensity
     (0 where the file has no intensity column). Raises :class:`DataError` naming the file and
     the columns when its size does not fit whole records, and when a file read with the default
-    four columns reads far more consistently with 5 to 9 (x, y, z, intensity, ring...: set
+    four columns reads far more consistently with 5 to 16 (x, y, z, intensity, ring...: set
     lidar_fields)."""
     path = Path(path)
     names = check_lidar_fields(fields)
@@ -170,12 +173,16 @@ def check_complete_image(path: Path, data: bytes) -> None:
     """Raise :class:`DataError` when a JPEG or PNG file ends before its end marker.
 
     OpenCV decodes a truncated JPEG without an error (the missing rows come back grey), so a
-    half-copied frame would otherwise be labelled as if it were real. Trailing padding after
-    the marker (zeros, whitespace, as some cameras write) is accepted."""
-    tail = data[-4096:].rstrip(b"\x00\r\n\t ")
-    if data[:2] == b"\xff\xd8" and not tail.endswith(_JPEG_EOI):
-        raise DataError(f"{path}: JPEG is truncated (no end-of-image marker FFD9); re-copy or re-export the frame")
-    if data[:8] == b"\x89PNG\r\n\x1a\n" and _PNG_IEND not in tail[-64:]:
+    half-copied frame would otherwise be labelled as if it were real. A JPEG must end with its
+    end-of-image marker FFD9 after any trailing padding (zeros, whitespace: some cameras pad a
+    frame to its buffer's size, so of any length) is stripped: other bytes after it are refused,
+    as an embedded EXIF thumbnail's own FFD9 would otherwise pass a cut file. A PNG must hold
+    its IEND chunk (with its CRC) anywhere: IEND is the last chunk, so a cut file lacks it, and
+    bytes after it (appended metadata) are ignored, as libpng does. ``data``: the file's bytes."""
+    if data[:2] == b"\xff\xd8" and not data.rstrip(b"\x00\r\n\t ").endswith(_JPEG_EOI):
+        raise DataError(f"{path}: JPEG is truncated (no end-of-image marker FFD9 at its end); re-copy "
+                        "or re-export the frame")
+    if data[:8] == b"\x89PNG\r\n\x1a\n" and _PNG_IEND not in data:
         raise DataError(f"{path}: PNG is truncated (no IEND chunk); re-copy or re-export the frame")
 
 

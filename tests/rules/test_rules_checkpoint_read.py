@@ -142,6 +142,26 @@ def test_the_weight_error_quotes_the_line_that_names_the_tensor(tiny_ckpt, tmp_p
     assert f"(size mismatch for {key[len('model.'):]}: copying a param with shape" in str(e.value)
 
 
+def test_the_quoted_weight_error_is_cut_at_160_characters(tiny_ckpt, tmp_path):
+    from trav.deploy.checkpoint import load_network
+
+    ck = torch.load(str(tiny_ckpt), weights_only=True)
+    key = next(k for k in ck["state_dict"] if k.startswith("model.") and ck["state_dict"][k].ndim == 4)
+    p = tmp_path / "bad.ckpt"
+    state = {**ck["state_dict"], key: torch.zeros(1, 1, 1, 1)}
+    torch.save(dict(ck, state_dict=state), p)
+    # torch's own words for the same state: the line that names the tensor
+    model = load_network(tiny_ckpt).model
+    with pytest.raises(RuntimeError) as torch_err:
+        model.load_state_dict({k[len("model."):]: v for k, v in state.items() if k.startswith("model.")})
+    line = str(torch_err.value).splitlines()[1].strip()
+    assert len(line) > 160  # the case is one the cut shortens
+    with pytest.raises(CheckpointError) as e:
+        load_network(p)
+    assert str(e.value) == (f"{p}: weights do not fit model 'dual_stream' of this trav version "
+                            f"({line[:160]}); use the trav version that trained it or retrain")
+
+
 def test_a_missing_or_an_extra_weight_is_refused(tiny_ckpt, tmp_path):
     from trav.deploy.checkpoint import load_network
 

@@ -98,7 +98,7 @@ def test_a_one_pixel_png_is_complete_and_a_colour_label_image_is_refused(tmp_pat
 
     p = tmp_path / "one.png"
     cv2.imwrite(str(p), np.full((1, 1), 3, np.uint8))
-    assert p.stat().st_size < 80  # IEND within the first 64 bytes of the tail
+    assert p.stat().st_size < 80
     assert read_mask(p).tolist() == [[3]]
     c = tmp_path / "colour.png"
     cv2.imwrite(str(c), np.zeros((4, 4, 3), np.uint8))
@@ -125,6 +125,36 @@ def test_an_unreadable_image_file_is_named_with_the_os_reason(tmp_path, monkeypa
     with pytest.raises(TravError) as e:
         read_mask(p)
     assert str(e.value) == f"{p}: cannot read label image (Permission denied)"
+
+
+def test_a_frame_ends_with_its_marker_after_padding_of_any_length(tmp_path):
+    import cv2
+
+    from trav.io import read_image
+
+    jpg, png = tmp_path / "a.jpg", tmp_path / "a.png"
+    cv2.imwrite(str(jpg), np.full((8, 8, 3), 90, np.uint8))
+    cv2.imwrite(str(png), np.full((8, 8, 3), 90, np.uint8))
+    whole_jpg, whole_png = jpg.read_bytes(), png.read_bytes()
+    # a camera that pads each frame to its 64 KiB buffer: zeros, and whitespace, of any length
+    for pad in (b"\x00" * 4095, b"\x00" * 65536, b"\r\n\t " * 1500):
+        jpg.write_bytes(whole_jpg + pad)
+        assert read_image(jpg).shape == (8, 8, 3)
+    # other bytes after the end marker: not a frame that ends there
+    for junk in (b"X", b"\xff\xd9X\x00"):
+        jpg.write_bytes(whole_jpg + junk)
+        with pytest.raises(TravError) as e:
+            read_image(jpg)
+        assert str(e.value) == (f"{jpg}: JPEG is truncated (no end-of-image marker FFD9 at its end); "
+                                "re-copy or re-export the frame")
+    # a PNG's IEND is its last chunk: bytes after it (appended metadata) are read past
+    for tail in (b"X" * 57, b"tEXt" * 5000, b"\x00" * 4096):
+        png.write_bytes(whole_png + tail)
+        assert read_image(png).shape == (8, 8, 3)
+    png.write_bytes(whole_png[:-1])  # the CRC's last byte cut
+    with pytest.raises(TravError) as e:
+        read_image(png)
+    assert str(e.value) == f"{png}: PNG is truncated (no IEND chunk); re-copy or re-export the frame"
 
 
 # -- atomic writes -------------------------------------------------------------------------------
@@ -178,3 +208,70 @@ def test_the_heuristic_needs_50_usable_records_and_ignores_zero_records(tmp_path
     rec = ring_scan(2000, 5)
     rec[1::2, :3] = 0.0
     assert judged(tmp_path, rec)
+
+
+def driver_scan(n: int, cols: int, noise: float = 0.0, seed: int = 0) -> np.ndarray:
+    """:func:`ring_scan` with its extra columns varied (ring, time, reflectivity: uniform 0-64)
+    and Gaussian noise of ``noise`` metres on x, y and z."""
+    rng = np.random.default_rng(seed)
+    rec = ring_scan(n, cols, seed)
+    rec[:, 4:] = rng.uniform(0, 64, (n, cols - 4))
+    rec[:, :3] += noise * rng.standard_normal((n, 3))
+    return rec
+
+
+def claimed(tmp_path, rec: np.ndarray) -> int | None:
+    """The column count read_scan_raw (default 4 columns) says the file reads as, or None when
+    it reads the file as 4 columns."""
+    import re
+
+    from trav.io import read_scan_raw
+
+    p = tmp_path / "scan.bin"
+    rec.astype(np.float32).tofile(p)
+    try:
+        read_scan_raw(p)
+    except TravError as e:
+        return int(re.search(r"reads as (\d+) float32 columns", str(e)).group(1))
+    return None
+
+
+def step_ratio(rec: np.ndarray, cols: int) -> float:
+    """The rule written out: median step between consecutive usable x, y, z read as 4 columns
+    over the same read as ``cols`` (the first 10,080 values)."""
+    flat = rec.astype(np.float32).ravel()[:10080]
+
+    def median_step(c):
+        xyz = flat[: len(flat) // c * c].reshape(-1, c)[:, :3].astype(np.float64)
+        xyz = xyz[np.isfinite(xyz).all(1) & (xyz != 0).any(1)]
+        return np.median(np.linalg.norm(np.diff(xyz, axis=0), axis=1))
+
+    return float(median_step(4) / median_step(cols))
+
+
+def test_far_returns_among_near_ones_do_not_hide_the_columns(tmp_path):
+    # every 10th point a far return (80 m among 10 m): the median step stays the neighbours' ~2 cm;
+    # a root-mean-square step would be the jumps' and read "as 4" no rougher than "as 5"
+    rec = driver_scan(4000, 5)
+    rec[3::10, :3] *= 8.0
+    assert claimed(tmp_path, rec) == 5
+
+
+def test_the_smoothness_factor_is_five(tmp_path):
+    near, far = driver_scan(4000, 5, noise=4.4), driver_scan(4000, 5, noise=5.4)
+    assert 5 < step_ratio(near, 5) < 6 and 4 < step_ratio(far, 5) < 5  # the cases sit either side
+    assert claimed(tmp_path, near) == 5
+    assert claimed(tmp_path, far) is None
+
+
+def test_the_heuristic_names_5_to_16_columns_and_no_more(tmp_path):
+    from trav.io import read_scan_raw
+
+    assert claimed(tmp_path, driver_scan(4000, 9)) == 9  # Ouster's x, y, z, intensity, t, reflectivity, ring, ambient, range
+    assert claimed(tmp_path, driver_scan(4000, 12)) == 12
+    assert claimed(tmp_path, driver_scan(4000, 16)) == 16
+    # 17 columns lie past what it tries: read as 4 (the docs say to declare such a scan's columns)
+    assert claimed(tmp_path, driver_scan(4000, 17)) is None
+    names = ["x", "y", "z", "intensity", *[f"c{i}" for i in range(13)]]
+    out = read_scan_raw(tmp_path / "scan.bin", fields=names)
+    np.testing.assert_array_equal(out, driver_scan(4000, 17)[:, :4])
