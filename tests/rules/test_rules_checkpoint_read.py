@@ -174,3 +174,20 @@ def test_a_missing_or_an_extra_weight_is_refused(tiny_ckpt, tmp_path):
         torch.save(dict(ck, state_dict=state), p)
         with pytest.raises(CheckpointError, match=r"weights do not fit model 'dual_stream'"):
             load_network(p)
+
+
+def test_a_checkpoint_written_on_a_gpu_loads_on_the_cpu(tiny_ckpt, tmp_path, monkeypatch):
+    # train on a GPU machine, deploy on a CPU one: the file's storages say "cuda:0" (written here
+    # by tagging them so, as torch.save does for CUDA tensors); torch.load would try to put them
+    # there ("Attempting to deserialize object on a CUDA device") without map_location="cpu"
+    from trav.deploy.checkpoint import _read, load_network
+
+    ck = torch.load(str(tiny_ckpt), weights_only=True)
+    p = tmp_path / "gpu.ckpt"
+    with monkeypatch.context() as mp:
+        mp.setattr(torch.serialization, "location_tag", lambda storage: "cuda:0")
+        torch.save(ck, p)
+    assert b"cuda:0" in p.read_bytes()
+    assert {v.device.type for v in _read(p)["state_dict"].values()} == {"cpu"}
+    net = load_network(p)
+    assert {q.device.type for q in net.model.parameters()} == {"cpu"}
