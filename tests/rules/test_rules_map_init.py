@@ -66,12 +66,16 @@ def test_a_footprint_below_one_cell_is_the_centre_cell_and_its_neighbours_within
     np.testing.assert_array_equal(m._footprint.numpy(), disc(20, 0.1, 0.1))
 
 
-@pytest.mark.parametrize("kw", [dict(size=1.5, resolution=0.5), dict(size=0.31, resolution=0.1)])
+@pytest.mark.parametrize("kw", [dict(size=1.5, resolution=0.5), dict(size=0.31, resolution=0.1),
+                                dict(size=0.3, resolution=0.1), dict(size=0.6, resolution=0.2),
+                                dict(size=0.26, resolution=0.1)])
 def test_three_cells_are_enough(kw):
-    assert TraversabilityMap(**kw).n == 3  # 1.5 = 3 x 0.5 exactly in binary
+    # the grid has round(size / resolution) cells; 0.3 / 0.1 is 2.9999999999999996 and
+    # 3 x 0.1 > 0.3 in floats, which a "size < 3 x resolution" check refused
+    assert TraversabilityMap(**kw).n == 3
 
 
-@pytest.mark.parametrize("size, resolution", [(0.29, 0.1), (30.0, 0.0), (30.0, -0.1), (0.5, -0.1)])
+@pytest.mark.parametrize("size, resolution", [(0.24, 0.1), (0.2, 0.1), (30.0, 0.0), (30.0, -0.1), (0.5, -0.1)])
 def test_a_grid_under_three_cells_or_a_resolution_not_above_zero_is_refused(size, resolution):
     with pytest.raises(ValueError) as e:
         TraversabilityMap(size=size, resolution=resolution)

@@ -133,7 +133,8 @@ class TraversabilityMap:
                  tau: float = 80.0, footprint_radius: float = 0.5, baseline: str = "driven",
                  driven_radius: float = 1.0, min_baseline_cells: int = 20, ring_radius: float = 6.0,
                  ring_height: float = 0.3, w_geo: float = 0.5, step: str = "window"):
-        if resolution <= 0 or size < 3 * resolution:
+        # the grid's n cells (below), not size < 3 x resolution: 3 x 0.1 > 0.3 in floats
+        if resolution <= 0 or round(size / resolution) < 3:
             raise ValueError(f"map: need resolution > 0 and size >= 3 cells, got size={size}, resolution={resolution}")
         if baseline not in BASELINES:
             raise ValueError(f"map.baseline must be one of {', '.join(BASELINES)}, got {baseline!r}")
