@@ -182,7 +182,8 @@ def check_complete_image(path: Path, data: bytes) -> None:
     if data[:2] == b"\xff\xd8" and not data.rstrip(b"\x00\r\n\t ").endswith(_JPEG_EOI):
         raise DataError(f"{path}: JPEG is truncated (no end-of-image marker FFD9 at its end); re-copy "
                         "or re-export the frame")
-    if data[:8] == b"\x89PNG\r\n\x1a\n" and _PNG_IEND not in data:
+    # searched from the end, where a whole file has it (a forward search reads all of it)
+    if data[:8] == b"\x89PNG\r\n\x1a\n" and data.rfind(_PNG_IEND) < 0:
         raise DataError(f"{path}: PNG is truncated (no IEND chunk); re-copy or re-export the frame")
 
 
